@@ -1,0 +1,1 @@
+"""What every relink process agrees on: geometry, messages, codec, keys and configuration."""

@@ -1,0 +1,54 @@
+"""msgpack codec. Anything that does not decode or validate raises DecodeError, and only that."""
+
+from __future__ import annotations
+
+from typing import TypeVar
+
+import msgpack
+from pydantic import ValidationError
+
+from protocol.messages import MESSAGE_TYPES, SCHEMA_VERSION, Message
+
+M = TypeVar("M", bound=Message)
+
+MAX_PAYLOAD = 4 * 1024 * 1024
+
+
+class DecodeError(ValueError):
+    """A payload that is not a valid relink message; `reason` is a short, stable tag."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+def encode(msg: Message) -> bytes:
+    body = msg.model_dump(mode="python")
+    body["t"] = msg.TYPE
+    body["v"] = SCHEMA_VERSION
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def decode(data: bytes, expected: type[M] | None = None) -> M:
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise DecodeError("not-bytes", type(data).__name__)
+    if len(data) > MAX_PAYLOAD:
+        raise DecodeError("oversize", f"{len(data)} bytes")
+    try:
+        body = msgpack.unpackb(bytes(data), raw=False, strict_map_key=False)
+    except Exception as exc:  # msgpack raises several unrelated types
+        raise DecodeError("undecodable", type(exc).__name__) from None
+    if not isinstance(body, dict):
+        raise DecodeError("not-a-map", type(body).__name__)
+    tag, version = body.pop("t", None), body.pop("v", None)
+    cls = MESSAGE_TYPES.get(tag) if isinstance(tag, str) else None
+    if cls is None:
+        raise DecodeError("unknown-type", repr(tag)[:40])
+    if version != SCHEMA_VERSION:
+        raise DecodeError("schema-version", repr(version)[:20])
+    if expected is not None and cls is not expected:
+        raise DecodeError("wrong-type", f"{tag} where {expected.TYPE} expected")
+    try:
+        return cls.model_validate(body)
+    except ValidationError as exc:
+        raise DecodeError("invalid", str(exc.errors()[0].get("msg", ""))[:80]) from None

@@ -1,0 +1,111 @@
+"""Messages on the bus. Each is a msgpack map with a type tag `t` and schema version `v`.
+
+Field names are short and stable: they are the wire format that PROTOCOL.md documents.
+Positions are metres in the map frame, times seconds (REP-103).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+SCHEMA_VERSION = 1
+
+AgentStatus = Literal["active", "arrived", "infeasible", "trapped"]
+
+# One change record: row, col, occupied, observation time (s), observer (agent id, -1 base,
+# -2 the world itself for revealed truth).
+CellRecord = tuple[int, int, bool, float, int]
+
+
+class Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    TYPE: ClassVar[str] = ""
+
+
+class AgentPose(Message):
+    TYPE: ClassVar[str] = "pose"
+    agent: int = Field(ge=0)
+    x: float
+    y: float
+
+
+class Tick(Message):
+    """Start of tick k: true poses, the true map's version, and how many frames each agent
+    sent during tick k-1 (so the radio knows when it holds them all)."""
+
+    TYPE: ClassVar[str] = "tick"
+    k: int = Field(ge=0)
+    t: float = Field(ge=0)
+    poses: list[AgentPose]
+    map_version: int = Field(ge=0)
+    frames_sent: dict[int, int] = {}
+
+
+class Observation(Message):
+    """What agent `agent` senses at tick k: its true pose (localisation is assumed) and a
+    lidar scan as float32 little-endian ranges (inf = no return), beam i at angle
+    angle_min + i * angle_increment. `revealed` carries true map changes for the Full
+    baseline only (the truth reaches Full agents as data, never by import)."""
+
+    TYPE: ClassVar[str] = "obs"
+    k: int = Field(ge=0)
+    agent: int = Field(ge=0)
+    x: float
+    y: float
+    theta: float = 0.0
+    angle_min: float
+    angle_increment: float
+    range_max: float = Field(gt=0)
+    ranges: bytes
+    revealed: list[CellRecord] | None = None
+
+
+class Command(Message):
+    """Agent's answer for tick k: where to move, how many frames it sent, its status."""
+
+    TYPE: ClassVar[str] = "cmd"
+    k: int = Field(ge=0)
+    agent: int = Field(ge=0)
+    x: float
+    y: float
+    frames_sent: int = Field(0, ge=0)
+    status: AgentStatus = "active"
+
+
+class Frame(Message):
+    """A radio frame: the payload is opaque to the radio."""
+
+    TYPE: ClassVar[str] = "frame"
+    src: int = Field(ge=-1)
+    seq: int = Field(ge=0)
+    k: int = Field(ge=0)
+    payload: bytes
+
+
+class RxBatch(Message):
+    """Every frame agent `agent` hears at tick k, in canonical order (src, seq)."""
+
+    TYPE: ClassVar[str] = "rx"
+    k: int = Field(ge=0)
+    agent: int = Field(ge=-1)
+    frames: list[Frame]
+
+
+class Packet(Message):
+    """What a node says on the radio: its pose, change records it thinks the listeners
+    may lack, and the digest of its belief."""
+
+    TYPE: ClassVar[str] = "pkt"
+    src: int = Field(ge=-1)
+    k: int = Field(ge=0)
+    x: float
+    y: float
+    records: list[CellRecord] = []
+    digest: str = ""
+
+
+MESSAGE_TYPES: dict[str, type[Message]] = {
+    m.TYPE: m for m in (AgentPose, Tick, Observation, Command, Frame, RxBatch, Packet)
+}
