@@ -1,0 +1,163 @@
+"""Alg. 1, the chain planner: chain path, relay goals, Hungarian assignment, agent paths.
+
+Fields are computed from the goals, not from the agents: the mission goal's field gives
+the chain path (descending from the base) and, like every relay goal's field, the cost
+of every agent to that goal. So a plan costs one FMM per goal, and a replan after the
+agents moved on an unchanged map costs none (the fields are cached by map and source).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from agent.fields import FieldCache, value_at
+from agent.paths import Point, plan_path
+from protocol.geometry import distance, line_of_sight, polyline_length
+from protocol.grid import OccupancyGrid
+
+UNREACHABLE_COST = 1e9  # large and finite: linear_sum_assignment rejects inf
+
+NO_PATH = "no-path"  # no path from the base to the goal
+NOT_ENOUGH_AGENTS = "not-enough-agents"  # the chain needs more relays than there are agents
+LINE_OF_SIGHT = "line-of-sight"  # no relay placement keeps line of sight along the path
+UNREACHABLE = "unreachable"  # the agents cannot reach the goals
+
+
+@dataclass(frozen=True)
+class ChainPlan:
+    ok: bool
+    reason: str | None
+    chain_path: tuple[Point, ...] = ()
+    goals: tuple[Point, ...] = ()  # in chain order from the base; the last is the mission goal
+    assignment: Mapping[int, int] = field(default_factory=dict)  # agent -> index into goals
+    paths: Mapping[int, tuple[Point, ...]] = field(default_factory=dict)
+
+    def goal_of(self, agent: int) -> Point | None:
+        j = self.assignment.get(agent)
+        return None if j is None else self.goals[j]
+
+    @property
+    def order(self) -> list[int]:
+        """Assigned agents in chain order, base side first."""
+        return sorted(self.assignment, key=self.assignment.__getitem__)
+
+    def path_length(self, agent: int) -> float:
+        return polyline_length(self.paths.get(agent, ()))
+
+
+def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: int) -> list[Point] | str:
+    """Greedy farthest-visible relay placement along the chain path (fewest relays).
+
+    From the base, each next goal is the point farthest along the path that is within
+    c_range of and in line of sight with the previous one. Returns the goals (the last is
+    the path's end) or a failure reason.
+    """
+    samples, arc = _densify(path, grid.resolution / 2.0)
+    cur, cur_s = samples[0], 0.0
+    goals: list[Point] = []
+    end = samples[-1]
+    while True:
+        if distance(cur, end) <= c_range and line_of_sight(grid, cur, end):
+            goals.append(end)
+            return goals
+        nxt = _farthest_visible(grid, samples, arc, cur, cur_s, c_range)
+        if nxt is None:
+            return LINE_OF_SIGHT
+        cur, cur_s = nxt
+        goals.append(cur)
+        if len(goals) >= limit:  # the goal itself still needs one more agent
+            return NOT_ENOUGH_AGENTS
+
+
+def _densify(path: list[Point], step: float) -> tuple[list[Point], np.ndarray]:
+    pts: list[Point] = [path[0]]
+    arc = [0.0]
+    for a, b in zip(path, path[1:], strict=False):
+        seg = distance(a, b)
+        n = max(1, int(math.ceil(seg / step)))
+        for i in range(1, n + 1):
+            f = i / n
+            pts.append((a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])))
+            arc.append(arc[-1] + seg / n)
+    return pts, np.asarray(arc)
+
+
+def _circle_exit(a: Point, b: Point, centre: Point, r: float) -> Point | None:
+    """Farthest point of segment a->b within distance r of centre, if the segment leaves the disc."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    fx, fy = a[0] - centre[0], a[1] - centre[1]
+    qa = dx * dx + dy * dy
+    if qa == 0:
+        return None
+    qb = 2 * (fx * dx + fy * dy)
+    qc = fx * fx + fy * fy - r * r
+    disc = qb * qb - 4 * qa * qc
+    if disc < 0:
+        return None
+    t = (-qb + math.sqrt(disc)) / (2 * qa)
+    if not 0.0 <= t <= 1.0:
+        return None
+    for _ in range(60):  # never a hair beyond the range, whatever the rounding
+        p = (a[0] + t * dx, a[1] + t * dy)
+        if distance(centre, p) <= r:
+            return p
+        t -= 1e-12 + 1e-9 * t
+    return None
+
+
+def _farthest_visible(grid, samples, arc, cur, cur_s, c_range):
+    pos = np.asarray(samples)
+    d = np.hypot(pos[:, 0] - cur[0], pos[:, 1] - cur[1])
+    ahead = np.nonzero((arc > cur_s + 1e-9) & (d <= c_range))[0]
+    # where the path leaves the disc, the exact crossing point beats the nearest sample
+    for j in ahead[::-1]:
+        candidates = []
+        if j + 1 < len(samples) and d[j + 1] > c_range:
+            p = _circle_exit(samples[j], samples[j + 1], cur, c_range)
+            if p is not None:
+                candidates.append((p, float(arc[j]) + distance(samples[j], p)))
+        candidates.append((samples[j], float(arc[j])))
+        for p, s in candidates:
+            if line_of_sight(grid, cur, p):
+                return p, s
+    return None
+
+
+def plan_chain(
+    grid: OccupancyGrid,
+    agents: Mapping[int, Point],
+    base: Point,
+    goal: Point,
+    c_range: float,
+    cache: FieldCache | None = None,
+) -> ChainPlan:
+    """Alg. 1 for the agents given (their current positions) on the map given."""
+    cache = cache or FieldCache()
+    goal_field = cache.field(grid, goal)
+    chain = plan_path(goal_field, grid, base, goal) if grid.is_free(*base) else None
+    if chain is None:
+        return ChainPlan(False, NO_PATH)
+    chain = tuple(chain)
+    goals = relay_goals(grid, list(chain), c_range, limit=len(agents))
+    if isinstance(goals, str):
+        return ChainPlan(False, goals, chain_path=chain)
+    ids = sorted(agents)
+    fields = [goal_field if g == goal else cache.field(grid, g) for g in goals]
+    cost = np.array([[value_at(f, grid, agents[a]) for f in fields] for a in ids])
+    cost = np.where(np.isfinite(cost), cost, UNREACHABLE_COST)
+    rows, cols = linear_sum_assignment(cost)
+    if np.any(cost[rows, cols] >= UNREACHABLE_COST):
+        return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
+    assignment = {ids[r]: int(c) for r, c in zip(rows, cols, strict=True)}
+    paths = {}
+    for a, j in assignment.items():
+        p = plan_path(fields[j], grid, agents[a], goals[j])
+        if p is None:  # cannot happen with a finite cost; kept as a guard, not a silent success
+            return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
+        paths[a] = tuple(p)
+    return ChainPlan(True, None, chain, tuple(goals), assignment, paths)

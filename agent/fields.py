@@ -1,0 +1,78 @@
+"""Geodesic distance fields by the fast marching method (scikit-fmm).
+
+Obstacles are masked out of the march; cells the front cannot reach come back masked and
+are read as inf, never 0. The front is seeded with a small circle around the exact source
+point (not a single cell), so distances are measured from the point itself.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from functools import lru_cache
+
+import numpy as np
+import skfmm
+
+from protocol.grid import OccupancyGrid
+
+SEED_RADIUS_CELLS = 0.75  # > sqrt(2)/2: the source's own cell centre is always inside the seed
+
+
+@lru_cache(maxsize=8)
+def _centres(shape: tuple[int, int], resolution: float, origin: tuple[float, float]):
+    ny, nx = shape
+    xs = origin[0] + (np.arange(nx) + 0.5) * resolution
+    ys = origin[1] + (np.arange(ny) + 0.5) * resolution
+    return xs[None, :], ys[:, None]
+
+
+def distance_field(grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarray:
+    """Geodesic distance (m) from `source` to every cell centre; inf where unreachable."""
+    field = np.full(grid.shape, np.inf)
+    row, col = grid.cell_of(*source)
+    if grid.is_occupied_cell(row, col):
+        return field
+    xs, ys = _centres(grid.shape, grid.resolution, grid.origin)
+    r0 = SEED_RADIUS_CELLS * grid.resolution
+    phi = np.hypot(xs - source[0], ys - source[1]) - r0
+    try:
+        d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=grid.resolution)
+    except ValueError:  # nothing to march into: the source cell is walled in
+        field[row, col] = float(np.hypot(*(np.array(grid.center_of(row, col)) - source)))
+        return field
+    data = np.ma.getdata(d) + r0
+    mask = np.ma.getmaskarray(d) | grid.occupied
+    field[~mask] = data[~mask]
+    inside = phi < 0  # seed cells: the exact Euclidean distance is known
+    field[inside & ~grid.occupied] = (phi + r0)[inside & ~grid.occupied]
+    return field
+
+
+def value_at(field: np.ndarray, grid: OccupancyGrid, point: tuple[float, float]) -> float:
+    row, col = grid.cell_of(*point)
+    if not grid.in_bounds(row, col):
+        return float("inf")
+    return float(field[row, col])
+
+
+class FieldCache:
+    """Fields by (map digest, source point): a belief that did not change costs no FMM."""
+
+    def __init__(self, capacity: int = 128) -> None:
+        self.capacity = capacity
+        self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self.computed = 0
+
+    def field(self, grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarray:
+        key = (grid.digest, float(source[0]), float(source[1]))
+        f = self._fields.get(key)
+        if f is not None:
+            self._fields.move_to_end(key)
+            return f
+        f = distance_field(grid, source)
+        f.setflags(write=False)
+        self.computed += 1
+        self._fields[key] = f
+        if len(self._fields) > self.capacity:
+            self._fields.popitem(last=False)
+        return f
