@@ -41,14 +41,53 @@ def _sample_cells(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_m
     return grid.cells_of(offs + np.array([x, y]))
 
 
+_CHUNK = 24  # samples per beam examined at a time: most beams end early indoors
+_padded_cache: dict[tuple, tuple[np.ndarray, int, int]] = {}
+
+
+def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int, int]:
+    """The grid as a flat array with an occupied border `pad` cells wide: no bounds checks."""
+    key = (grid.digest, pad)
+    hit = _padded_cache.get(key)
+    if hit is None:
+        ny, nx = grid.shape
+        occ = np.ones((ny + 2 * pad, nx + 2 * pad), dtype=bool)
+        occ[pad : pad + ny, pad : pad + nx] = grid.occupied
+        hit = (occ.ravel(), nx + 2 * pad, pad)
+        if len(_padded_cache) > 8:
+            _padded_cache.clear()
+        _padded_cache[key] = hit
+    return hit
+
+
 def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float) -> np.ndarray:
-    """float32 ranges; inf where a beam meets nothing within range_max."""
-    rows, cols = _sample_cells(grid, x, y, n_beams, range_max)
-    hit = grid.occupied_at(rows, cols)
-    first = np.argmax(hit, axis=1)
-    any_hit = hit[np.arange(hit.shape[0]), first]
-    ranges = np.full(hit.shape[0], np.inf, dtype=np.float32)
-    ranges[any_hit] = ((first[any_hit] + 1) * sample_step(grid)).astype(np.float32)
+    """float32 ranges; inf where a beam meets nothing within range_max.
+
+    Beams are advanced a chunk of samples at a time and only those still free go on, so a
+    scan in a room costs a fraction of the full beams x samples array. The result is the
+    same as examining every sample with `OccupancyGrid.cells_of`.
+    """
+    offs = _template(n_beams, sample_step(grid), float(range_max))
+    n_samples = offs.shape[1]
+    res = grid.resolution
+    pad = int(np.ceil(range_max / res)) + 2
+    flat, width, pad = _padded(grid, pad)
+    first = np.full(n_beams, -1, dtype=np.int64)
+    live = np.arange(n_beams)
+    # the same floor((p - origin) / res) as cells_of, shifted by the pad so it stays positive
+    for s0 in range(0, n_samples, _CHUNK):
+        chunk = offs[live, s0 : s0 + _CHUNK]
+        cols = np.floor((chunk[..., 0] + x - grid.origin[0]) / res).astype(np.int64)
+        rows = np.floor((chunk[..., 1] + y - grid.origin[1]) / res).astype(np.int64)
+        hit = flat[(rows + pad) * width + (cols + pad)]
+        got = hit.any(axis=1)
+        first[live[got]] = s0 + np.argmax(hit[got], axis=1)
+        live = live[~got]
+        if live.size == 0:
+            break
+    ranges = np.full(n_beams, np.inf, dtype=np.float32)
+    found = first >= 0
+    ranges[found] = ((first[found] + 1) * sample_step(grid)).astype(np.float32)
     return ranges
 
 

@@ -1,0 +1,103 @@
+"""Belief: the prior map plus change records, merged so that delivery order never matters.
+
+A record says "cell (row, col) was seen occupied/free at time t by observer o". Per cell
+the greatest record wins, ordered by (t, observer, occupied): a total order, so merge is
+a per-cell maximum and therefore commutative, associative and idempotent.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+from protocol.grid import OccupancyGrid
+from protocol.lidar import seen_cells
+from protocol.messages import CellRecord
+
+Cell = tuple[int, int]
+Stamp = tuple[float, int, bool]  # (t, observer, occupied): the order records are compared in
+
+
+def _stamp(rec: CellRecord) -> Stamp:
+    return (float(rec[3]), int(rec[4]), bool(rec[2]))
+
+
+def merge_records(base: Mapping[Cell, Stamp], incoming: Iterable[CellRecord]) -> dict[Cell, Stamp]:
+    """Pure merge: the newest record per cell."""
+    out = dict(base)
+    for rec in incoming:
+        cell, st = (int(rec[0]), int(rec[1])), _stamp(rec)
+        old = out.get(cell)
+        if old is None or st > old:
+            out[cell] = st
+    return out
+
+
+def as_records(stamps: Mapping[Cell, Stamp]) -> list[CellRecord]:
+    return [(r, c, occ, t, o) for (r, c), (t, o, occ) in sorted(stamps.items())]
+
+
+class Belief:
+    """What one node believes the map is. Mutable shell around the pure merge."""
+
+    def __init__(self, prior: OccupancyGrid) -> None:
+        self.prior = prior
+        self.stamps: dict[Cell, Stamp] = {}
+        self._grid: OccupancyGrid | None = prior
+        self._digest: str | None = None
+
+    @property
+    def grid(self) -> OccupancyGrid:
+        if self._grid is None:
+            occ = self.prior.occupied.copy()
+            if self.stamps:
+                cells = np.array(list(self.stamps), dtype=np.int64)
+                vals = np.array([s[2] for s in self.stamps.values()], dtype=bool)
+                occ[cells[:, 0], cells[:, 1]] = vals
+            self._grid = self.prior.with_occupied(occ)
+        return self._grid
+
+    @property
+    def digest(self) -> str:
+        """Digest of the records held: equal digests, equal information."""
+        if self._digest is None:
+            h = hashlib.blake2b(digest_size=8)
+            for (r, c), (t, o, occ) in sorted(self.stamps.items()):
+                h.update(f"{r},{c},{int(occ)},{t!r},{o};".encode())
+            self._digest = h.hexdigest()
+        return self._digest
+
+    def merge(self, records: Iterable[CellRecord]) -> list[CellRecord]:
+        """Merge records; return those that changed what this node holds."""
+        changed: list[CellRecord] = []
+        ny, nx = self.prior.shape
+        for rec in records:
+            r, c = int(rec[0]), int(rec[1])
+            if not (0 <= r < ny and 0 <= c < nx):
+                continue
+            st = _stamp(rec)
+            old = self.stamps.get((r, c))
+            if old is None or st > old:
+                self.stamps[(r, c)] = st
+                changed.append((r, c, st[2], st[0], st[1]))
+        if changed:
+            self._grid = None
+            self._digest = None
+        return changed
+
+    def observe(self, x: float, y: float, ranges: np.ndarray, range_max: float, t: float, me: int):
+        """Turn a scan into records for the cells that differ from the current belief."""
+        (fr, fc), (hr, hc) = seen_cells(self.prior, x, y, ranges, range_max)
+        occ = self.grid.occupied
+        wrong_free = occ[fr, fc]  # seen free, believed occupied
+        wrong_occ = ~occ[hr, hc]  # seen occupied, believed free
+        recs: list[CellRecord] = []
+        if wrong_free.any():
+            cells = np.unique(np.stack([fr[wrong_free], fc[wrong_free]], axis=1), axis=0)
+            recs += [(int(r), int(c), False, t, me) for r, c in cells]
+        if wrong_occ.any():
+            cells = np.unique(np.stack([hr[wrong_occ], hc[wrong_occ]], axis=1), axis=0)
+            recs += [(int(r), int(c), True, t, me) for r, c in cells]
+        return self.merge(recs)

@@ -1,0 +1,46 @@
+"""What every strategy shares: the current plan and following one's own path in it."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from agent.chain import ChainPlan, plan_chain
+from agent.motion import PathFollower
+from protocol.messages import AgentStatus, Packet
+
+if TYPE_CHECKING:
+    from agent.brain import Brain
+
+
+class Strategy:
+    senses = True  # whether the brain turns lidar scans into records
+
+    def __init__(self, brain: Brain) -> None:
+        self.brain = brain
+        self.plan: ChainPlan | None = None
+        self.follower = PathFollower()
+
+    def chain_plan(self, positions) -> ChainPlan:
+        m = self.brain.mission
+        return plan_chain(self.brain.belief.grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache)
+
+    def follow(self, plan: ChainPlan) -> None:
+        self.plan = plan
+        path = plan.paths.get(self.brain.me) if plan.ok else None
+        self.follower = PathFollower(path or ())
+
+    def step_toward_goal(self) -> tuple[tuple[float, float], AgentStatus]:
+        b = self.brain
+        if self.plan is None or not self.plan.ok:
+            return b.pose, "infeasible"
+        wp = self.follower.waypoint(b.belief.grid, b.pose, b.mission.team.speed * b.mission.dt)
+        return wp, ("arrived" if self.follower.done else "active")
+
+    def decide(self) -> tuple[tuple[float, float], AgentStatus]:
+        raise NotImplementedError
+
+    def heard(self, pkt: Packet) -> None:
+        """Hook for strategies that keep more team knowledge than poses and records."""
+
+    def packet(self) -> list[Packet]:
+        return [self.brain.own_packet()]

@@ -1,0 +1,9 @@
+"""Errors that are the user's to fix: the CLI prints them as one line and exits 2."""
+
+from __future__ import annotations
+
+from deploy.trials import TrialError
+from world_sim.scenario import ScenarioError
+from world_sim.worldfile import WorldFileError
+
+USER_ERRORS: tuple[type[Exception], ...] = (TrialError, ScenarioError, WorldFileError, FileNotFoundError)

@@ -1,0 +1,95 @@
+"""The in-process reference runner: world, radio core, base and agents on an in-memory bus,
+in the deterministic order of the lockstep tick (DESIGN section 3).
+
+Every message crosses the bus encoded, exactly as it would over Zenoh, so this run and the
+distributed one feed the brains the same bytes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from agent.base_station import BaseStation
+from agent.brain import Brain
+from protocol.codec import decode, encode
+from protocol.comms import BASE
+from protocol.config import RunConfig
+from protocol.messages import Command, Frame, Observation, RxBatch
+from protocol.mission import Mission
+from protocol.results import TrialResult
+from radio.links import deliver
+try:
+    from world_sim.maps import load_map
+except ImportError:  # TEMP
+    load_map = None
+from world_sim.scenario import Scenario
+from world_sim.world import World
+from world_sim.worldmap import WorldMap
+
+from deploy.trials import generate, solvable
+
+
+@dataclass
+class Trace:
+    """What a run leaves for plots: positions per tick, the final chain."""
+
+    positions: list[list[tuple[float, float]]] = field(default_factory=list)
+
+
+def trial_world(config: RunConfig) -> WorldMap:
+    """The map of a run, with the run's base and goal."""
+    world = load_map(config.map)
+    return dataclasses.replace(world, base=tuple(config.base), goal=tuple(config.goal))
+
+
+def mission_of(scenario: Scenario, config: RunConfig) -> Mission:
+    w = scenario.world
+    return Mission(w.prior, w.base, w.goal, scenario.agents, config.team, config.dt, config.strategy)
+
+
+def run_trial(
+    config: RunConfig,
+    scenario: Scenario | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    trace: Trace | None = None,
+) -> TrialResult:
+    start = time.perf_counter()
+    if scenario is None:
+        scenario = generate(trial_world(config), config)
+    ideal = config.strategy == "full"
+    world = World(scenario, config, reveal_truth=ideal)
+    mission = mission_of(scenario, config)
+    brains = {i: Brain(i, mission) for i in range(mission.n_agents)}
+    base = BaseStation(mission)
+    tick, observations = world.reset()
+    inboxes: dict[int, list[Frame]] = {n: [] for n in [BASE, *brains]}
+    while not world.done:
+        if trace is not None:
+            trace.positions.append([world.positions[i] for i in sorted(world.positions)])
+        frames: list[Frame] = []
+        commands: dict[int, Command] = {}
+        for i, brain in brains.items():
+            obs = decode(encode(observations[i]), Observation)
+            rx = decode(encode(RxBatch(k=tick.k, agent=i, frames=inboxes[i])), RxBatch)
+            cmd, out = brain.step(obs, rx)
+            commands[i] = decode(encode(cmd), Command)
+            frames += [Frame(src=i, seq=s, k=tick.k, payload=p) for s, p in enumerate(out)]
+        base_out = base.step(tick.k, RxBatch(k=tick.k, agent=BASE, frames=inboxes[BASE]))
+        frames += [Frame(src=BASE, seq=s, k=tick.k, payload=p) for s, p in enumerate(base_out)]
+        tick, observations = world.step(commands)
+        if progress is not None:
+            progress(tick.k, config.max_ticks)
+        positions = {**world.positions, BASE: scenario.world.base}
+        inboxes = deliver(frames, positions, world.truth, config.team.c_range, ideal=ideal)
+    if trace is not None:
+        trace.positions.append([world.positions[i] for i in sorted(world.positions)])
+    return world.result(config.seed, config.strategy, solvable(scenario, config), time.perf_counter() - start)
+
+
+def trial_world_defaults(map_name: str, base=None, goal=None):
+    """Base and goal of a run: the user's if given, else the map's own."""
+    world = load_map(map_name)
+    return (tuple(base) if base else world.base), (tuple(goal) if goal else world.goal)

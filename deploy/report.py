@@ -1,0 +1,102 @@
+"""Human-facing output of a run: the summary, the run directory and the trial figure."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from protocol.config import RunConfig
+from protocol.results import TrialResult
+from world_sim.scenario import Scenario
+
+
+def summary_text(r: TrialResult) -> str:
+    def s(v):
+        return "-" if v is None else f"{v:.1f} s"
+
+    lines = [
+        f"seed {r.seed}  strategy {r.strategy}  solvable {r.solvable}  ->  {r.status.upper()}",
+        f"  mission time {s(r.mission_time_s)}   reconnection {s(r.reconnection_time_s)}   "
+        f"distance {r.distance_m:.1f} m   ticks {r.ticks}   wall {r.wall_s:.2f} s",
+        f"  groups initial {r.groups.initial}  max {r.groups.max}  final {r.groups.final}",
+    ]
+    if r.chain:
+        lines.append("  chain: base -> " + " -> ".join(f"{c.agent}({c.x:.1f},{c.y:.1f})" for c in r.chain))
+    return "\n".join(lines)
+
+
+def write_run(out: Path, config: RunConfig, result: TrialResult, trace) -> None:
+    from deploy.inproc import trial_world
+    from deploy.trials import generate
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "result.json").write_text(json.dumps(result.model_dump(), indent=2) + "\n")
+    (out / "config.json").write_text(config.model_dump_json(indent=2) + "\n")
+    scenario = generate(trial_world(config), config)
+    scenario.save(out / "scenario.relink")
+    np.savez_compressed(out / "trace.npz", positions=np.asarray(trace.positions, dtype=np.float64))
+    draw_trial(scenario, result, np.asarray(trace.positions), out / "trial.png")
+
+
+def plot_seed(config: RunConfig, out: Path) -> Path:
+    from deploy.inproc import Trace, run_trial, trial_world
+    from deploy.trials import generate
+
+    scenario = generate(trial_world(config), config)
+    trace = Trace()
+    result = run_trial(config, scenario=scenario, trace=trace)
+    return draw_trial(scenario, result, np.asarray(trace.positions), out)
+
+
+def plot_run_dir(run: Path, out: Path | None) -> Path:
+    try:
+        result = TrialResult.model_validate_json((run / "result.json").read_text())
+        positions = np.load(run / "trace.npz")["positions"]
+    except FileNotFoundError as exc:
+        raise FileNotFoundError(f"{run}: not a run directory ({Path(exc.filename).name} missing)") from None
+    scenario = Scenario.load(run / "scenario.relink")
+    return draw_trial(scenario, result, positions, out or run / "trial.png")
+
+
+def draw_trial(scenario: Scenario, result: TrialResult, positions: np.ndarray, out: Path) -> Path:
+    """Map, changes, trajectories and final chain, like the paper's Fig. 3."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = scenario.world
+    prior, truth = w.prior, scenario.final_truth
+    ext = (prior.origin[0], prior.origin[0] + prior.width, prior.origin[1], prior.origin[1] + prior.height)
+    img = np.ones((*prior.shape, 3))
+    img[prior.occupied & truth.occupied] = (0.15, 0.15, 0.15)
+    img[~prior.occupied & truth.occupied] = (0.85, 0.1, 0.1)  # appeared: closures, obstacles
+    img[prior.occupied & ~truth.occupied] = (0.55, 0.85, 0.55)  # disappeared: openings
+    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    ax.imshow(img, origin="lower", extent=ext, interpolation="nearest")
+    cmap = plt.get_cmap("tab10")
+    if positions.size:
+        for i in range(positions.shape[1]):
+            p = positions[:, i, :]
+            ax.plot(p[:, 0], p[:, 1], "-", color=cmap(i % 10), lw=1.5, label=f"agent {i}")
+            ax.plot(p[0, 0], p[0, 1], "o", color=cmap(i % 10), ms=5)
+            ax.plot(p[-1, 0], p[-1, 1], "s", color=cmap(i % 10), ms=6, mec="k")
+    if result.chain:
+        xs = [w.base[0]] + [c.x for c in result.chain]
+        ys = [w.base[1]] + [c.y for c in result.chain]
+        ax.plot(xs, ys, "-", color="red", lw=2.5, alpha=0.8, label="final chain")
+    ax.plot(*w.base, "^", color="navy", ms=12, label="base")
+    ax.plot(*w.goal, "*", color="gold", mec="k", ms=16, label="goal")
+    t = "-" if result.mission_time_s is None else f"{result.mission_time_s:.1f} s"
+    ax.set_title(f"{result.strategy}, seed {result.seed}: {result.status} (mission {t}, "
+                 f"{result.distance_m:.0f} m)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper left", fontsize=7, ncol=2, framealpha=0.85)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

@@ -1,0 +1,60 @@
+"""What every robot knows when the trial starts: the prior map, base, goal, the team's
+initial positions and the team's parameters. Never the changes: those are the truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import msgpack
+import numpy as np
+
+from protocol.config import TeamConfig
+from protocol.grid import OccupancyGrid
+
+
+@dataclass(frozen=True)
+class Mission:
+    prior: OccupancyGrid
+    base: tuple[float, float]
+    goal: tuple[float, float]
+    start: tuple[tuple[float, float], ...]  # initial position of agent i
+    team: TeamConfig
+    dt: float
+    strategy: str
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.start)
+
+    def to_bytes(self) -> bytes:
+        return msgpack.packb(
+            {
+                "shape": list(self.prior.shape),
+                "resolution": self.prior.resolution,
+                "origin": list(self.prior.origin),
+                "prior": np.packbits(self.prior.occupied).tobytes(),
+                "base": list(self.base),
+                "goal": list(self.goal),
+                "start": [list(p) for p in self.start],
+                "team": self.team.model_dump(),
+                "dt": self.dt,
+                "strategy": self.strategy,
+            },
+            use_bin_type=True,
+        )
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> Mission:
+        d = msgpack.unpackb(data, raw=False)
+        shape = tuple(d["shape"])
+        bits = np.unpackbits(np.frombuffer(d["prior"], dtype=np.uint8), count=shape[0] * shape[1])
+        prior = OccupancyGrid(bits.reshape(shape).astype(bool), d["resolution"], tuple(d["origin"]))
+        return cls(
+            prior=prior,
+            base=tuple(d["base"]),
+            goal=tuple(d["goal"]),
+            start=tuple(tuple(p) for p in d["start"]),
+            team=TeamConfig(**d["team"]),
+            dt=d["dt"],
+            strategy=d["strategy"],
+        )
