@@ -24,7 +24,7 @@ UNREACHABLE_COST = 1e9  # large and finite: linear_sum_assignment rejects inf
 
 NO_PATH = "no-path"  # no path from the base to the goal
 NOT_ENOUGH_AGENTS = "not-enough-agents"  # the chain needs more relays than there are agents
-LINE_OF_SIGHT = "line-of-sight"  # no relay placement keeps line of sight along the path
+LINE_OF_SIGHT = "line-of-sight"  # no point ahead on the path is both in range and in sight
 UNREACHABLE = "unreachable"  # the agents cannot reach the goals
 
 
@@ -128,6 +128,21 @@ def _farthest_visible(grid, samples, arc, cur, cur_s, c_range):
     return None
 
 
+def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
+    """Hungarian assignment of agents (rows) to goals (columns) minimising total distance.
+
+    Every goal gets one agent; with more agents than goals the spare ones get none. inf
+    (unreachable) becomes a large finite cost, and an assignment that needs one is None.
+    """
+    cost = np.where(np.isfinite(cost), cost, UNREACHABLE_COST)
+    if cost.shape[0] < cost.shape[1]:
+        return None
+    rows, cols = linear_sum_assignment(cost)
+    if np.any(cost[rows, cols] >= UNREACHABLE_COST):
+        return None
+    return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
+
+
 def plan_chain(
     grid: OccupancyGrid,
     agents: Mapping[int, Point],
@@ -149,11 +164,10 @@ def plan_chain(
     ids = sorted(agents)
     fields = [goal_field if g == goal else cache.field(grid, g) for g in goals]
     cost = np.array([[value_at(f, grid, agents[a]) for f in fields] for a in ids])
-    cost = np.where(np.isfinite(cost), cost, UNREACHABLE_COST)
-    rows, cols = linear_sum_assignment(cost)
-    if np.any(cost[rows, cols] >= UNREACHABLE_COST):
+    pairs = assign(cost)
+    if pairs is None:
         return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
-    assignment = {ids[r]: int(c) for r, c in zip(rows, cols, strict=True)}
+    assignment = {ids[r]: c for r, c in pairs}
     paths = {}
     for a, j in assignment.items():
         p = plan_path(fields[j], grid, agents[a], goals[j])

@@ -1,0 +1,86 @@
+"""Belief merge: any order of delivery gives the same belief."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agent.belief import Belief, merge_records
+from protocol.grid import OccupancyGrid
+from protocol.lidar import cast
+
+records = st.lists(
+    st.tuples(
+        st.integers(0, 4),
+        st.integers(0, 4),
+        st.booleans(),
+        st.sampled_from([0.0, 0.2, 0.4, 1.0]),  # few times: ties happen and must be broken
+        st.integers(-1, 3),
+    ),
+    max_size=12,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(records, records)
+def test_merge_is_commutative(a, b):
+    assert merge_records(merge_records({}, a), b) == merge_records(merge_records({}, b), a)
+
+
+@settings(max_examples=200, deadline=None)
+@given(records, records, records)
+def test_merge_is_associative(a, b, c):
+    left = merge_records(merge_records(merge_records({}, a), b), c)
+    bc = merge_records(merge_records({}, b), c)
+    right = merge_records(merge_records({}, a), [(r, c_, o, t, ob) for (r, c_), (t, ob, o) in bc.items()])
+    assert left == right
+
+
+@settings(max_examples=200, deadline=None)
+@given(records)
+def test_merge_is_idempotent(a):
+    once = merge_records({}, a)
+    assert merge_records(once, a) == once
+
+
+@settings(max_examples=100, deadline=None)
+@given(records, st.randoms(use_true_random=False))
+def test_belief_grid_and_digest_do_not_depend_on_delivery_order(recs, rnd):
+    prior = OccupancyGrid(np.zeros((5, 5), dtype=bool))
+    one, two = Belief(prior), Belief(prior)
+    one.merge(recs)
+    shuffled = list(recs)
+    rnd.shuffle(shuffled)
+    for r in shuffled:  # one by one, in another order, some twice
+        two.merge([r])
+        two.merge([r])
+    assert one.digest == two.digest
+    assert (one.grid.occupied == two.grid.occupied).all()
+
+
+def test_newest_record_wins_and_merge_reports_only_news():
+    prior = OccupancyGrid(np.zeros((5, 5), dtype=bool))
+    b = Belief(prior)
+    assert b.merge([(1, 1, True, 1.0, 0)]) == [(1, 1, True, 1.0, 0)]
+    assert b.grid.occupied[1, 1]
+    assert b.merge([(1, 1, False, 0.5, 3)]) == []  # older: ignored
+    assert b.merge([(1, 1, False, 2.0, 3)]) == [(1, 1, False, 2.0, 3)]
+    assert not b.grid.occupied[1, 1]
+    assert b.merge([(9, 9, True, 5.0, 0)]) == []  # outside the map: dropped
+
+
+def test_observe_records_exactly_the_cells_that_differ():
+    occ = np.zeros((60, 60), dtype=bool)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    prior = OccupancyGrid(occ, 0.5)
+    truth = prior.with_cells(np.arange(20, 24), np.full(4, 30), True)  # a new obstacle
+    truth = truth.with_cells([0, 1], [10, 10], False)  # and a hole in the outer wall
+    b = Belief(prior)
+    ranges = cast(truth, 10.0, 10.0, 720, 30.0)
+    new = b.observe(10.0, 10.0, ranges, 30.0, t=1.0, me=0)
+    assert new, "the scan must reveal the new obstacle"
+    for r, c, occupied, t, who in new:
+        assert truth.occupied[r, c] == occupied != prior.occupied[r, c]
+        assert (t, who) == (1.0, 0)
+    assert b.observe(10.0, 10.0, ranges, 30.0, t=1.2, me=0) == []  # nothing new the second time

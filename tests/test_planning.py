@@ -1,0 +1,156 @@
+"""Distance fields, paths and Alg. 1 against exact answers."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agent.chain import LINE_OF_SIGHT, NO_PATH, NOT_ENOUGH_AGENTS, UNREACHABLE, assign, plan_chain
+from agent.fields import FieldCache, distance_field, value_at
+from agent.paths import plan_path
+from protocol.geometry import distance, line_of_sight, polyline_length
+from protocol.grid import OccupancyGrid
+
+
+def boxed(ny: int, nx: int, res: float = 0.5) -> np.ndarray:
+    occ = np.zeros((ny, nx), dtype=bool)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    return occ
+
+
+def one_wall_grid() -> OccupancyGrid:
+    occ = np.zeros((100, 100), dtype=bool)  # 50 m x 50 m, no outer walls needed
+    occ[0:70, 50:52] = True  # wall x in [25, 26), y in [0, 35)
+    return OccupancyGrid(occ, 0.5)
+
+
+@pytest.mark.parametrize("target", [(35.25, 10.25), (40.25, 2.25), (30.25, 20.25), (45.25, 30.25)])
+def test_field_around_one_wall_is_within_two_percent_of_the_geodesic(target):
+    grid = one_wall_grid()
+    src = (15.0, 10.0)
+    field = distance_field(grid, src)
+    # exact geodesic: straight to the wall's top-left corner, along its top, down to the target
+    exact = distance(src, (25.0, 35.0)) + 1.0 + distance((26.0, 35.0), target)
+    got = value_at(field, grid, target)
+    assert abs(got - exact) / exact < 0.02, (got, exact)
+
+
+def test_field_in_free_space_is_euclidean_and_unreachable_is_inf():
+    occ = np.zeros((80, 80), dtype=bool)
+    occ[40:42, :] = True  # cuts the map in two
+    grid = OccupancyGrid(occ, 0.5)
+    field = distance_field(grid, (10.0, 5.0))
+    for p in [(30.25, 15.25), (2.25, 19.25), (10.25, 5.25)]:
+        assert value_at(field, grid, p) == pytest.approx(distance((10.0, 5.0), p), rel=0.01, abs=0.05)
+    assert math.isinf(value_at(field, grid, (10.0, 30.0)))  # other side of the wall
+    assert math.isinf(value_at(field, grid, (10.0, 20.5)))  # inside the wall
+    assert np.isinf(distance_field(grid, (10.0, 20.5))).all()  # source in a wall
+
+
+def test_field_cache_computes_each_field_once():
+    grid = one_wall_grid()
+    cache = FieldCache()
+    a = cache.field(grid, (15.0, 10.0))
+    b = cache.field(OccupancyGrid(grid.occupied.copy(), 0.5), (15.0, 10.0))  # same content
+    assert a is b and cache.computed == 1
+    cache.field(grid.with_cells([80], [10], True), (15.0, 10.0))
+    assert cache.computed == 2
+
+
+def test_path_goes_around_the_wall_with_clear_segments_and_near_geodesic_length():
+    grid = one_wall_grid()
+    src, target = (15.0, 10.0), (35.25, 10.25)
+    field = distance_field(grid, target)
+    path = plan_path(field, grid, src, target)
+    assert path[0] == src and path[-1] == target
+    assert all(line_of_sight(grid, a, b) for a, b in zip(path, path[1:], strict=False))
+    exact = distance(src, (25.0, 35.0)) + 1.0 + distance((26.0, 35.0), target)
+    assert exact <= polyline_length(path) + 1e-6 <= exact * 1.03
+
+
+def corridor(length_m: float, res: float = 0.5) -> tuple[OccupancyGrid, tuple, tuple]:
+    nx = int(round((length_m + 10) / res))
+    occ = np.zeros((12, nx), dtype=bool)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    base, goal = (3.0, 3.0), (3.0 + length_m, 3.0)
+    return OccupancyGrid(occ, res), base, goal
+
+
+@pytest.mark.parametrize("length", [25.0, 45.0, 70.0, 100.0, 133.0])
+def test_straight_corridor_needs_ceil_length_over_range_relays(length):
+    grid, base, goal = corridor(length)
+    agents = {i: (4.0 + i, 3.0) for i in range(8)}
+    plan = plan_chain(grid, agents, base, goal, 30.0)
+    assert plan.ok, plan.reason
+    assert len(plan.goals) == math.ceil(length / 30.0)
+    hops = [base, *plan.goals]
+    assert all(distance(a, b) <= 30.0 and line_of_sight(grid, a, b) for a, b in zip(hops, hops[1:], strict=False))
+    assert plan.goals[-1] == goal
+
+
+def test_chain_fails_with_named_reasons():
+    grid, base, goal = corridor(133.0)
+    few = {i: (4.0 + i, 3.0) for i in range(4)}
+    assert plan_chain(grid, few, base, goal, 30.0).reason == NOT_ENOUGH_AGENTS
+    walled = grid.with_cells(np.arange(12), np.full(12, 100), True)
+    assert plan_chain(walled, few, base, goal, 30.0).reason == NO_PATH
+    # an agent on the far side of a wall cannot reach its goal
+    blocked = grid.with_cells(np.arange(12), np.full(12, 35), True)  # wall at x = 17.5 m
+    assert plan_chain(blocked, {0: (10.0, 3.0)}, (20.0, 3.0), (25.0, 3.0), 30.0).reason == UNREACHABLE
+
+
+def test_chain_fails_on_line_of_sight_when_no_point_ahead_is_in_sight_and_range():
+    # the path is sampled every half cell and every sample sees the next, so this reason
+    # only shows when the range is shorter than that spacing
+    grid, base, goal = corridor(25.0)
+    plan = plan_chain(grid, {i: (4.0, 3.0) for i in range(300)}, base, goal, 0.2)
+    assert plan.reason == LINE_OF_SIGHT
+
+
+def brute_force(cost: np.ndarray) -> float | None:
+    n, m = cost.shape
+    best = None
+    for perm in itertools.permutations(range(n), m):
+        c = sum(cost[perm[j], j] for j in range(m))
+        if math.isfinite(c) and (best is None or c < best):
+            best = c
+    return best
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(1, 5).flatmap(
+        lambda m: st.tuples(
+            st.integers(m, 6),
+            st.just(m),
+        )
+    ),
+    st.integers(0, 2**32 - 1),
+)
+def test_assignment_equals_brute_force(shape, seed):
+    n, m = shape
+    rng = np.random.default_rng(seed)
+    cost = rng.uniform(0, 100, size=(n, m)).round(1)
+    cost[rng.random((n, m)) < 0.2] = np.inf
+    pairs = assign(cost)
+    best = brute_force(cost)
+    if best is None:
+        assert pairs is None
+    else:
+        assert pairs is not None and sorted(c for _, c in pairs) == list(range(m))
+        assert len({r for r, _ in pairs}) == m
+        assert sum(cost[r, c] for r, c in pairs) == pytest.approx(best)
+
+
+def test_unused_agents_stay_out_of_the_chain():
+    grid, base, goal = corridor(45.0)
+    agents = {i: (4.0 + 2 * i, 3.0) for i in range(6)}
+    plan = plan_chain(grid, agents, base, goal, 30.0)
+    assert plan.ok and len(plan.assignment) == 2
+    assert set(plan.paths) == set(plan.assignment)
+    assert plan.order == sorted(plan.assignment, key=lambda a: plan.assignment[a])
