@@ -21,6 +21,7 @@ from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
 UNREACHABLE_COST = 1e9  # large and finite: linear_sum_assignment rejects inf
+CLEARANCE_CELLS = 1  # relays and the links between them keep this far off walls where they can
 
 NO_PATH = "no-path"  # no path from the base to the goal
 NOT_ENOUGH_AGENTS = "not-enough-agents"  # the chain needs more relays than there are agents
@@ -143,6 +144,50 @@ def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
     return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
 
 
+_inflated: dict[tuple[str, int], OccupancyGrid] = {}
+
+
+def inflated(grid: OccupancyGrid, cells: int = CLEARANCE_CELLS) -> OccupancyGrid:
+    """The grid with every obstacle grown by `cells` (a square neighbourhood)."""
+    key = (grid.digest, cells)
+    out = _inflated.get(key)
+    if out is None:
+        occ = grid.occupied
+        grown = occ.copy()
+        ny, nx = occ.shape
+        for dr in range(-cells, cells + 1):
+            for dc in range(-cells, cells + 1):
+                src = occ[max(0, -dr) : ny - max(0, dr), max(0, -dc) : nx - max(0, dc)]
+                grown[max(0, dr) : ny - max(0, -dr), max(0, dc) : nx - max(0, -dc)] |= src
+        out = grid.with_occupied(grown)
+        if len(_inflated) > 32:
+            _inflated.clear()
+        _inflated[key] = out
+    return out
+
+
+def chain_goals(grid, base, goal, c_range, n_agents, cache) -> tuple[tuple[Point, ...], list[Point] | str]:
+    """The chain path and its relay goals, kept clear of walls where the map allows.
+
+    Relays on a path that hugs wall corners see each other only through a hair of free
+    space; on the inflated map every link passes at least one cell from any wall. Where
+    the inflated map has no chain (a narrow passage), the map itself is used.
+    """
+    attempt: tuple[tuple[Point, ...], list[Point] | str] | None = None
+    clear = inflated(grid)
+    for g in (clear, grid):
+        if not (g.is_free(*base) and g.is_free(*goal)):
+            continue
+        chain = plan_path(cache.field(g, goal), g, base, goal)
+        if chain is None:
+            continue
+        goals = relay_goals(g, chain, c_range, limit=n_agents)
+        if not isinstance(goals, str):
+            return tuple(chain), goals
+        attempt = attempt or (tuple(chain), goals)
+    return attempt or ((), NO_PATH)
+
+
 def plan_chain(
     grid: OccupancyGrid,
     agents: Mapping[int, Point],
@@ -153,16 +198,11 @@ def plan_chain(
 ) -> ChainPlan:
     """Alg. 1 for the agents given (their current positions) on the map given."""
     cache = cache or FieldCache()
-    goal_field = cache.field(grid, goal)
-    chain = plan_path(goal_field, grid, base, goal) if grid.is_free(*base) else None
-    if chain is None:
-        return ChainPlan(False, NO_PATH)
-    chain = tuple(chain)
-    goals = relay_goals(grid, list(chain), c_range, limit=len(agents))
+    chain, goals = chain_goals(grid, base, goal, c_range, len(agents), cache)
     if isinstance(goals, str):
         return ChainPlan(False, goals, chain_path=chain)
     ids = sorted(agents)
-    fields = [goal_field if g == goal else cache.field(grid, g) for g in goals]
+    fields = [cache.field(grid, g) for g in goals]
     cost = np.array([[value_at(f, grid, agents[a]) for f in fields] for a in ids])
     pairs = assign(cost)
     if pairs is None:
