@@ -7,7 +7,6 @@ distributed one feed the brains the same bytes.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,10 +20,7 @@ from protocol.messages import Command, Frame, Observation, RxBatch
 from protocol.mission import Mission
 from protocol.results import TrialResult
 from radio.links import deliver
-try:
-    from world_sim.maps import load_map
-except ImportError:  # TEMP
-    load_map = None
+from world_sim.maps import load_map
 from world_sim.scenario import Scenario
 from world_sim.world import World
 from world_sim.worldmap import WorldMap
@@ -40,9 +36,8 @@ class Trace:
 
 
 def trial_world(config: RunConfig) -> WorldMap:
-    """The map of a run, with the run's base and goal."""
-    world = load_map(config.map)
-    return dataclasses.replace(world, base=tuple(config.base), goal=tuple(config.goal))
+    """The map of a run, with the run's base and goal (the CLI fills them from the map's own)."""
+    return load_map(config.map, base=tuple(config.base), goal=tuple(config.goal))
 
 
 def mission_of(scenario: Scenario, config: RunConfig) -> Mission:

@@ -24,7 +24,7 @@ class DecodeError(ValueError):
 
 def encode(msg: Message) -> bytes:
     body = msg.model_dump(mode="python")
-    body["t"] = msg.TYPE
+    body["type"] = msg.TYPE
     body["v"] = SCHEMA_VERSION
     return msgpack.packb(body, use_bin_type=True)
 
@@ -40,11 +40,11 @@ def decode(data: bytes, expected: type[M] | None = None) -> M:
         raise DecodeError("undecodable", type(exc).__name__) from None
     if not isinstance(body, dict):
         raise DecodeError("not-a-map", type(body).__name__)
-    tag, version = body.pop("t", None), body.pop("v", None)
+    tag, version = body.pop("type", None), body.pop("v", None)
     cls = MESSAGE_TYPES.get(tag) if isinstance(tag, str) else None
     if cls is None:
         raise DecodeError("unknown-type", repr(tag)[:40])
-    if version != SCHEMA_VERSION:
+    if type(version) is not int or version != SCHEMA_VERSION:  # True == 1 and 1.0 == 1 in Python
         raise DecodeError("schema-version", repr(version)[:20])
     if expected is not None and cls is not expected:
         raise DecodeError("wrong-type", f"{tag} where {expected.TYPE} expected")

@@ -30,6 +30,7 @@ def _template(n_beams: int, step: float, range_max: float) -> np.ndarray:
     """Offsets (beams, samples, 2) of every sample point from the sensor."""
     ang = angle_min(n_beams) + angle_increment(n_beams) * np.arange(n_beams)
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    dirs[np.abs(dirs) < 1e-12] = 0.0  # axis beams exactly on the axes: sin(-pi) is -1.2e-16
     ts = step * np.arange(1, int(np.floor(range_max / step + 1e-9)) + 1)
     out = dirs[:, None, :] * ts[None, :, None]
     out.setflags(write=False)

@@ -1,4 +1,4 @@
-"""Messages on the bus. Each is a msgpack map with a type tag `t` and schema version `v`.
+"""Messages on the bus. Each is a msgpack map with a type tag `type` and schema version `v`.
 
 Field names are short and stable: they are the wire format that PROTOCOL.md documents.
 Positions are metres in the map frame, times seconds (REP-103).
