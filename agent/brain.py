@@ -71,4 +71,6 @@ class Brain:
         self.strategy.heard(pkt)
 
     def own_packet(self, **fields) -> Packet:
-        return Packet(src=self.me, k=self.k, x=self.pose[0], y=self.pose[1], digest=self.belief.digest, **fields)
+        return Packet(
+            src=self.me, k=self.k, x=self.pose[0], y=self.pose[1], digest=self.belief.digest, **fields
+        )

@@ -21,7 +21,6 @@ from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
 UNREACHABLE_COST = 1e9  # large and finite: linear_sum_assignment rejects inf
-CLEARANCE_CELLS = 1  # relays and the links between them keep this far off walls where they can
 
 NO_PATH = "no-path"  # no path from the base to the goal
 NOT_ENOUGH_AGENTS = "not-enough-agents"  # the chain needs more relays than there are agents
@@ -112,21 +111,35 @@ def _circle_exit(a: Point, b: Point, centre: Point, r: float) -> Point | None:
 
 
 def _farthest_visible(grid, samples, arc, cur, cur_s, c_range):
+    """The farthest point ahead on the path in range and in sight of `cur`, scanning the
+    stretch before the path first leaves the range disc; None when not even the next
+    sample qualifies. Galloping keeps it to O(log n) line-of-sight checks."""
     pos = np.asarray(samples)
-    d = np.hypot(pos[:, 0] - cur[0], pos[:, 1] - cur[1])
-    ahead = np.nonzero((arc > cur_s + 1e-9) & (d <= c_range))[0]
-    # where the path leaves the disc, the exact crossing point beats the nearest sample
-    for j in ahead[::-1]:
-        candidates = []
-        if j + 1 < len(samples) and d[j + 1] > c_range:
-            p = _circle_exit(samples[j], samples[j + 1], cur, c_range)
-            if p is not None:
-                candidates.append((p, float(arc[j]) + distance(samples[j], p)))
-        candidates.append((samples[j], float(arc[j])))
-        for p, s in candidates:
-            if line_of_sight(grid, cur, p):
-                return p, s
-    return None
+    start = int(np.searchsorted(arc, cur_s + 1e-9, side="left"))
+    if start >= len(samples):
+        return None
+    d = np.hypot(pos[start:, 0] - cur[0], pos[start:, 1] - cur[1])
+    outside = np.nonzero(d > c_range)[0]
+    stop = start + (int(outside[0]) if outside.size else len(d))  # first sample out of range
+    if stop == start or not line_of_sight(grid, cur, samples[start]):
+        return None
+    ok, step = start, 1
+    while ok + step < stop and line_of_sight(grid, cur, samples[ok + step]):
+        ok += step
+        step *= 2
+    hi = min(ok + step, stop)
+    while hi - ok > 1:
+        mid = (ok + hi) // 2
+        if line_of_sight(grid, cur, samples[mid]):
+            ok = mid
+        else:
+            hi = mid
+    if ok + 1 == stop and stop < len(samples):
+        # the path leaves the disc next: its exact crossing point beats the last sample
+        p = _circle_exit(samples[ok], samples[stop], cur, c_range)
+        if p is not None and line_of_sight(grid, cur, p):
+            return p, float(arc[ok]) + distance(samples[ok], p)
+    return samples[ok], float(arc[ok])
 
 
 def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
@@ -144,50 +157,6 @@ def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
     return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
 
 
-_inflated: dict[tuple[str, int], OccupancyGrid] = {}
-
-
-def inflated(grid: OccupancyGrid, cells: int = CLEARANCE_CELLS) -> OccupancyGrid:
-    """The grid with every obstacle grown by `cells` (a square neighbourhood)."""
-    key = (grid.digest, cells)
-    out = _inflated.get(key)
-    if out is None:
-        occ = grid.occupied
-        grown = occ.copy()
-        ny, nx = occ.shape
-        for dr in range(-cells, cells + 1):
-            for dc in range(-cells, cells + 1):
-                src = occ[max(0, -dr) : ny - max(0, dr), max(0, -dc) : nx - max(0, dc)]
-                grown[max(0, dr) : ny - max(0, -dr), max(0, dc) : nx - max(0, -dc)] |= src
-        out = grid.with_occupied(grown)
-        if len(_inflated) > 32:
-            _inflated.clear()
-        _inflated[key] = out
-    return out
-
-
-def chain_goals(grid, base, goal, c_range, n_agents, cache) -> tuple[tuple[Point, ...], list[Point] | str]:
-    """The chain path and its relay goals, kept clear of walls where the map allows.
-
-    Relays on a path that hugs wall corners see each other only through a hair of free
-    space; on the inflated map every link passes at least one cell from any wall. Where
-    the inflated map has no chain (a narrow passage), the map itself is used.
-    """
-    attempt: tuple[tuple[Point, ...], list[Point] | str] | None = None
-    clear = inflated(grid)
-    for g in (clear, grid):
-        if not (g.is_free(*base) and g.is_free(*goal)):
-            continue
-        chain = plan_path(cache.field(g, goal), g, base, goal)
-        if chain is None:
-            continue
-        goals = relay_goals(g, chain, c_range, limit=n_agents)
-        if not isinstance(goals, str):
-            return tuple(chain), goals
-        attempt = attempt or (tuple(chain), goals)
-    return attempt or ((), NO_PATH)
-
-
 def plan_chain(
     grid: OccupancyGrid,
     agents: Mapping[int, Point],
@@ -198,20 +167,26 @@ def plan_chain(
 ) -> ChainPlan:
     """Alg. 1 for the agents given (their current positions) on the map given."""
     cache = cache or FieldCache()
-    chain, goals = chain_goals(grid, base, goal, c_range, len(agents), cache)
+    g = grid
+    goal_field = cache.field(g, goal)
+    chain = plan_path(goal_field, g, base, goal) if g.is_free(*base) else None
+    if chain is None:
+        return ChainPlan(False, NO_PATH)
+    chain = tuple(chain)
+    goals = relay_goals(g, list(chain), c_range, limit=len(agents))
     if isinstance(goals, str):
         return ChainPlan(False, goals, chain_path=chain)
     ids = sorted(agents)
-    fields = [cache.field(grid, g) for g in goals]
-    cost = np.array([[value_at(f, grid, agents[a]) for f in fields] for a in ids])
+    fields = [goal_field if gj == goal else cache.field(g, gj) for gj in goals]
+    cost = np.array([[value_at(f, g, agents[a]) for f in fields] for a in ids])
     pairs = assign(cost)
     if pairs is None:
         return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
-    assignment = {ids[r]: c for r, c in pairs}
-    paths = {}
-    for a, j in assignment.items():
-        p = plan_path(fields[j], grid, agents[a], goals[j])
+    assignment, paths = {}, {}
+    for r, j in pairs:
+        a = ids[r]
+        p = plan_path(fields[j], g, agents[a], goals[j])
         if p is None:  # cannot happen with a finite cost; kept as a guard, not a silent success
             return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
-        paths[a] = tuple(p)
+        assignment[a], paths[a] = j, tuple(p)
     return ChainPlan(True, None, chain, tuple(goals), assignment, paths)

@@ -26,25 +26,36 @@ def _centres(shape: tuple[int, int], resolution: float, origin: tuple[float, flo
     return xs[None, :], ys[:, None]
 
 
+_WINDOW = 3  # cells around the source where the seed's signed distance is written exactly
+
+
 def distance_field(grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarray:
     """Geodesic distance (m) from `source` to every cell centre; inf where unreachable."""
-    field = np.full(grid.shape, np.inf)
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
-        return field
-    xs, ys = _centres(grid.shape, grid.resolution, grid.origin)
-    r0 = SEED_RADIUS_CELLS * grid.resolution
-    phi = np.hypot(xs - source[0], ys - source[1]) - r0
+        return np.full(grid.shape, np.inf)
+    ny, nx = grid.shape
+    res = grid.resolution
+    r0 = SEED_RADIUS_CELLS * res
+    # the march only reads phi's sign, and its values next to the zero level set: write the
+    # exact signed distance near the seed and a positive constant everywhere else
+    phi = np.full(grid.shape, 1.0)
+    r_lo, r_hi = max(row - _WINDOW, 0), min(row + _WINDOW + 1, ny)
+    c_lo, c_hi = max(col - _WINDOW, 0), min(col + _WINDOW + 1, nx)
+    xs, ys = _centres(grid.shape, res, grid.origin)
+    local = np.hypot(xs[:, c_lo:c_hi] - source[0], ys[r_lo:r_hi, :] - source[1]) - r0
+    phi[r_lo:r_hi, c_lo:c_hi] = np.minimum(local, 1.0)
     try:
-        d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=grid.resolution)
+        d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=res)
     except ValueError:  # nothing to march into: the source cell is walled in
+        field = np.full(grid.shape, np.inf)
         field[row, col] = float(np.hypot(*(np.array(grid.center_of(row, col)) - source)))
         return field
-    data = np.ma.getdata(d) + r0
-    mask = np.ma.getmaskarray(d) | grid.occupied
-    field[~mask] = data[~mask]
-    inside = phi < 0  # seed cells: the exact Euclidean distance is known
-    field[inside & ~grid.occupied] = (phi + r0)[inside & ~grid.occupied]
+    field = np.where(np.ma.getmaskarray(d) | grid.occupied, np.inf, np.ma.getdata(d) + r0)
+    # seed cells: the exact Euclidean distance is known
+    win = field[r_lo:r_hi, c_lo:c_hi]
+    inside = (local < 0) & ~grid.occupied[r_lo:r_hi, c_lo:c_hi]
+    win[inside] = local[inside] + r0
     return field
 
 

@@ -33,9 +33,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     args = ap.parse_args()
-    config = RunConfig(strategy="full")
-    scenario = generate(trial_world(config), config)
-    grid, w = scenario.final_truth, scenario.world
+    # the first trial with a chain on its true map: a failed plan would time the wrong thing
+    world = trial_world(RunConfig())
+    for seed in range(100):
+        config = RunConfig(strategy="full", seed=seed)
+        scenario = generate(world, config)
+        grid, w = scenario.final_truth, scenario.world
+        if plan_chain(grid, dict(enumerate(scenario.agents)), w.base, w.goal, config.team.c_range).ok:
+            break
     agents = dict(enumerate(scenario.agents))
     moved = {i: (x + 0.4, y) if grid.is_free(x + 0.4, y) else (x, y) for i, (x, y) in agents.items()}
     c = config.team.c_range
@@ -46,9 +51,13 @@ def main() -> None:
     plan_chain(grid, agents, w.base, w.goal, c, cache)
     warm_ms = median_ms(lambda: plan_chain(grid, moved, w.base, w.goal, c, cache), args.repeats)
     plan = plan_chain(grid, agents, w.base, w.goal, c, FieldCache())
-    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}")
-    print(f"grid {grid.shape[1]} x {grid.shape[0]} cells, {len(agents)} agents, {len(plan.goals)} chain goals "
-          f"({'ok' if plan.ok else plan.reason})")
+    print(
+        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}"
+    )
+    print(
+        f"office trial seed {config.seed}: grid {grid.shape[1]} x {grid.shape[0]} cells, "
+        f"{len(agents)} agents, {len(plan.goals)} chain goals = fields per cold plan"
+    )
     print(f"{'what':34s} {'median ms':>10s} {'p90 ms':>8s}")
     for name, (med, p90) in [
         ("distance field (scikit-fmm)", field_ms),

@@ -94,7 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run one trial and print its result")
     _add_trial_args(p)
-    p.add_argument("--strategy", choices=STRATEGIES, default="full", help="(default full; pred and search come next)")
+    p.add_argument(
+        "--strategy", choices=STRATEGIES, default="full", help="(default full; pred and search come next)"
+    )
     p.add_argument("--inproc", action="store_true", help="run the in-process reference runner")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="DIR", help="write result, trace, scenario and figure here")
@@ -109,7 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="draw a trial like the paper's Fig. 3")
     _add_trial_args(p)
-    p.add_argument("--strategy", choices=STRATEGIES, default="full", help="(default full; pred and search come next)")
+    p.add_argument(
+        "--strategy", choices=STRATEGIES, default="full", help="(default full; pred and search come next)"
+    )
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
     p.add_argument("--out", metavar="FILE.png")
     p.set_defaults(func=cmd_plot)

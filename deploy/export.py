@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.config import RunConfig
-from world_sim.scenario import Scenario
-
 from deploy.inproc import trial_world
 from deploy.trials import generate
+from protocol.config import RunConfig
+from world_sim.scenario import Scenario
 
 
 def scenario_arrays(scenario: Scenario, config: RunConfig) -> dict[str, np.ndarray]:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 from agent.base_station import BaseStation
 from agent.brain import Brain
+from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
@@ -24,8 +25,6 @@ from world_sim.maps import load_map
 from world_sim.scenario import Scenario
 from world_sim.world import World
 from world_sim.worldmap import WorldMap
-
-from deploy.trials import generate, solvable
 
 
 @dataclass

@@ -90,8 +90,9 @@ def draw_trial(scenario: Scenario, result: TrialResult, positions: np.ndarray, o
     ax.plot(*w.base, "^", color="navy", ms=12, label="base")
     ax.plot(*w.goal, "*", color="gold", mec="k", ms=16, label="goal")
     t = "-" if result.mission_time_s is None else f"{result.mission_time_s:.1f} s"
-    ax.set_title(f"{result.strategy}, seed {result.seed}: {result.status} (mission {t}, "
-                 f"{result.distance_m:.0f} m)")
+    ax.set_title(
+        f"{result.strategy}, seed {result.seed}: {result.status} (mission {t}, {result.distance_m:.0f} m)"
+    )
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper left", fontsize=7, ncol=2, framealpha=0.85)

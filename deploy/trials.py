@@ -44,8 +44,12 @@ def generate(world: WorldMap, config: RunConfig, seed: int | None = None) -> Sce
             f"map {world.name!r} has {len(open_doors)} open and {len(closed_doors)} closed doors; "
             f"the trial needs {tc.closures} closures and {tc.openings} openings"
         )
-    events = [ChangeEvent(0.0, "door-close", str(n)) for n in rng.choice(open_doors, tc.closures, replace=False)]
-    events += [ChangeEvent(0.0, "door-open", str(n)) for n in rng.choice(closed_doors, tc.openings, replace=False)]
+    events = [
+        ChangeEvent(0.0, "door-close", str(n)) for n in rng.choice(open_doors, tc.closures, replace=False)
+    ]
+    events += [
+        ChangeEvent(0.0, "door-open", str(n)) for n in rng.choice(closed_doors, tc.openings, replace=False)
+    ]
     doors_now = {d.name: d.open for d in world.doors}
     for ev in events:
         doors_now[ev.door] = ev.kind == "door-open"

@@ -14,8 +14,6 @@ import numpy as np
 
 from protocol.grid import OccupancyGrid
 
-_EPS = 1e-9
-
 
 def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]):
     """Yield (t, row, col) for every cell the segment a->b touches, in order.
@@ -31,12 +29,12 @@ def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, floa
     step_c = 1 if du > 0 else -1
     step_r = 1 if dv > 0 else -1
     inf = math.inf
-    if abs(du) > _EPS:
+    if du != 0.0:
         next_u = col + 1 if du > 0 else col
         t_max_c, t_delta_c = (next_u - u0) / du, abs(1.0 / du)
     else:
         t_max_c, t_delta_c = inf, inf
-    if abs(dv) > _EPS:
+    if dv != 0.0:
         next_v = row + 1 if dv > 0 else row
         t_max_r, t_delta_r = (next_v - v0) / dv, abs(1.0 / dv)
     else:
@@ -44,9 +42,9 @@ def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, floa
     yield 0.0, row, col
     n = abs(end_col - col) + abs(end_row - row)
     while n > 0:
-        if abs(t_max_c - t_max_r) < 1e-9:
+        if abs(t_max_c - t_max_r) < 1e-9 and col != end_col and row != end_row:
             t = t_max_c
-            if t > 1.0:
+            if t > 1.0 + 1e-9:
                 break
             # exactly through a corner: both side cells are touched
             yield t, row, col + step_c
@@ -56,16 +54,16 @@ def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, floa
             t_max_c += t_delta_c
             t_max_r += t_delta_r
             n -= 2
-        elif t_max_c < t_max_r:
+        elif row == end_row or (col != end_col and t_max_c < t_max_r):
             t = t_max_c
-            if t > 1.0:
+            if t > 1.0 + 1e-9:
                 break
             col += step_c
             t_max_c += t_delta_c
             n -= 1
         else:
             t = t_max_r
-            if t > 1.0:
+            if t > 1.0 + 1e-9:
                 break
             row += step_r
             t_max_r += t_delta_r

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-_RUN = re.compile(r"^[A-Za-z0-9_\-]+$")
+_RUN = re.compile(r"[A-Za-z0-9_\-]+")
 
 
 @dataclass(frozen=True)
@@ -13,7 +13,7 @@ class Keys:
     run: str = "default"
 
     def __post_init__(self) -> None:
-        if not _RUN.match(self.run):
+        if not _RUN.fullmatch(self.run):
             raise ValueError(f"run id {self.run!r}: use letters, digits, '-' and '_' only")
 
     @property

@@ -6,7 +6,7 @@ Positions are metres in the map frame, times seconds (REP-103).
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -40,7 +40,7 @@ class Tick(Message):
     t: float = Field(ge=0)
     poses: list[AgentPose]
     map_version: int = Field(ge=0)
-    frames_sent: dict[int, int] = {}
+    frames_sent: dict[int, Annotated[int, Field(ge=0)]] = {}
 
 
 class Observation(Message):

@@ -89,7 +89,9 @@ def test_straight_corridor_needs_ceil_length_over_range_relays(length):
     assert plan.ok, plan.reason
     assert len(plan.goals) == math.ceil(length / 30.0)
     hops = [base, *plan.goals]
-    assert all(distance(a, b) <= 30.0 and line_of_sight(grid, a, b) for a, b in zip(hops, hops[1:], strict=False))
+    assert all(
+        distance(a, b) <= 30.0 and line_of_sight(grid, a, b) for a, b in zip(hops, hops[1:], strict=False)
+    )
     assert plan.goals[-1] == goal
 
 

@@ -19,7 +19,9 @@ def small_world() -> WorldMap:
     occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
     occ[40:42, :] = True  # wall at y = 20 m
     occ[40:42, 20:28] = False  # doorway x in [10, 14)
-    return WorldMap("small", OccupancyGrid(occ, 0.5), (Door("d", (10.0, 20.0, 4.0, 1.0), True),), (5, 5), (12, 35))
+    return WorldMap(
+        "small", OccupancyGrid(occ, 0.5), (Door("d", (10.0, 20.0, 4.0, 1.0), True),), (5, 5), (12, 35)
+    )
 
 
 def command(k, i, x, y, status="active"):
@@ -52,7 +54,9 @@ def test_a_door_closing_at_its_time_changes_the_truth_then_and_not_before():
 
 
 def test_observation_carries_pose_and_a_scan_of_the_true_map():
-    sc = Scenario(small_world(), (ChangeEvent(0.0, "obstacle", rect=(20.0, 4.0, 2.0, 2.0)),), ((10.0, 5.0),), 0)
+    sc = Scenario(
+        small_world(), (ChangeEvent(0.0, "obstacle", rect=(20.0, 4.0, 2.0, 2.0)),), ((10.0, 5.0),), 0
+    )
     w = World(sc, RunConfig())
     _, obs = w.reset()
     o = obs[0]
@@ -110,6 +114,6 @@ def test_trial_ends_infeasible_when_every_agent_concludes_and_times_out_at_the_l
     assert w.outcome == "infeasible" and w.end_time == pytest.approx(0.2)
     w = World(sc, RunConfig(time_limit=1.0))
     w.reset()
-    for k in range(5):
+    for _k in range(5):
         w.step({})
     assert w.outcome == "timeout" and w.k == 5

@@ -37,7 +37,9 @@ class MetricsTracker:
         if n == 1 and self.reconnection_time is None:
             self.reconnection_time = t
         if self.mission_time is None:
-            at_goal = [a for a, p in sorted(positions.items()) if distance(p, self.goal) <= self.goal_tolerance]
+            at_goal = [
+                a for a, p in sorted(positions.items()) if distance(p, self.goal) <= self.goal_tolerance
+            ]
             for a in at_goal:
                 route = hop_path(adj, BASE, a)
                 if route is not None:

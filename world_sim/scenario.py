@@ -33,7 +33,12 @@ class ChangeEvent:
     rect: tuple[float, float, float, float] | None = None  # x, y, w, h (m) for obstacles
 
     def to_dict(self) -> dict:
-        return {"t": self.t, "kind": self.kind, "door": self.door, "rect": list(self.rect) if self.rect else None}
+        return {
+            "t": self.t,
+            "kind": self.kind,
+            "door": self.door,
+            "rect": list(self.rect) if self.rect else None,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> ChangeEvent:

@@ -1,0 +1,116 @@
+"""Run-scoped key expressions."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+
+from protocol.keys import Keys
+
+VALID_RUN = re.compile(r"[A-Za-z0-9_\-]+")
+
+
+def _all_keys(k: Keys) -> list[str]:
+    return [
+        k.tick(),
+        k.obs(3),
+        k.cmd(3),
+        k.state(),
+        k.map(),
+        k.radio_tx(3),
+        k.radio_rx(3),
+        k.radio_links(),
+        k.agent_status(3),
+        k.ctl("pause"),
+        k.alive("agent", 3),
+    ]
+
+
+def test_every_key_of_the_design():
+    k = Keys("trial-7_b")
+    assert k.root == "relink/trial-7_b"
+    assert k.tick() == "relink/trial-7_b/sim/tick"
+    assert k.obs(3) == "relink/trial-7_b/sim/obs/3"
+    assert k.cmd(3) == "relink/trial-7_b/sim/cmd/3"
+    assert k.state() == "relink/trial-7_b/sim/state"
+    assert k.map() == "relink/trial-7_b/sim/map"
+    assert k.radio_tx(3) == "relink/trial-7_b/radio/tx/3"
+    assert k.radio_rx(-1) == "relink/trial-7_b/radio/rx/-1"
+    assert k.radio_links() == "relink/trial-7_b/radio/links"
+    assert k.agent_status(3) == "relink/trial-7_b/agent/3/status"
+    assert k.ctl("pause") == "relink/trial-7_b/ctl/pause"
+    assert k.alive("agent", 3) == "relink/trial-7_b/alive/agent/3"
+    assert k.all() == "relink/trial-7_b/**"
+
+
+def test_default_run():
+    assert Keys().run == "default"
+    assert Keys().tick() == "relink/default/sim/tick"
+
+
+def test_keys_are_distinct_and_run_scoped():
+    a, b = _all_keys(Keys("a")), _all_keys(Keys("b"))
+    assert len(set(a)) == len(a)
+    assert not set(a) & set(b)
+    assert all(key.startswith("relink/a/") for key in a)
+    assert all(key.startswith("relink/b/") for key in b)
+    # one run's prefix is not a prefix of a run whose id extends it
+    assert not any(key.startswith(Keys("a").root + "/") for key in _all_keys(Keys("ab")))
+
+
+def test_keys_are_immutable():
+    k = Keys("r")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        k.run = "other"  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    "run",
+    [
+        "",
+        "a/b",
+        "/",
+        "*",
+        "**",
+        "a*",
+        "$*",
+        "a?",
+        "a#b",
+        "a b",
+        " a",
+        "a.b",
+        "ä",
+        "a\n",
+        "run\n",
+        "\n",
+        "a\tb",
+    ],
+)
+def test_invalid_run_ids_raise(run):
+    with pytest.raises(ValueError):
+        Keys(run)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.from_regex(VALID_RUN, fullmatch=True))
+def test_valid_run_ids(run):
+    k = Keys(run)
+    assert k.root == f"relink/{run}"
+    for key in _all_keys(k):
+        assert key.startswith(f"relink/{run}/")
+        assert not any(ch.isspace() for ch in key)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=12))
+@example("abc\n")
+def test_run_ids_outside_the_alphabet_raise(run):
+    if VALID_RUN.fullmatch(run):
+        assert Keys(run).root == f"relink/{run}"
+    else:
+        with pytest.raises(ValueError):
+            Keys(run)

@@ -1,0 +1,162 @@
+"""The sampled lidar model: casting (world side) and reading the cells back (robot side)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from protocol import lidar
+from protocol.geometry import first_blocked
+from protocol.grid import OccupancyGrid
+
+ORIGIN = (-3.0, 2.0)
+RES = 0.5
+
+
+def _box(n=16, origin=ORIGIN, res=RES) -> OccupancyGrid:
+    """An n x n grid whose outer ring is wall: free space is [origin + res, origin + (n-1)*res)^2."""
+    occ = np.ones((n, n), dtype=bool)
+    occ[1:-1, 1:-1] = False
+    return OccupancyGrid(occ, res, origin)
+
+
+def _beam_dirs(n_beams: int) -> np.ndarray:
+    ang = lidar.angle_min(n_beams) + lidar.angle_increment(n_beams) * np.arange(n_beams)
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    dirs[np.abs(dirs) < 1e-12] = 0.0  # the model's beams along the axes are exactly axis-aligned
+    return dirs
+
+
+def test_beam_layout():
+    for n in (8, 360, 720):
+        assert lidar.angle_min(n) == pytest.approx(-math.pi)
+        assert lidar.angle_increment(n) * n == pytest.approx(2 * math.pi)
+    assert lidar.sample_step(_box()) == RES / 2
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.floats(ORIGIN[0] + RES, ORIGIN[0] + 15 * RES, exclude_max=True),
+    st.floats(ORIGIN[1] + RES, ORIGIN[1] + 15 * RES, exclude_max=True),
+    st.sampled_from([8, 16, 360, 720]),
+)
+def test_empty_box_axis_ranges_are_the_wall_distance(x, y, n_beams):
+    g = _box()
+    step = lidar.sample_step(g)
+    ranges = lidar.cast(g, x, y, n_beams, 20.0)
+    assert ranges.dtype == np.float32 and ranges.shape == (n_beams,)
+    lo, hi = ORIGIN[0] + RES, ORIGIN[0] + 15 * RES  # free x range
+    lo_y, hi_y = ORIGIN[1] + RES, ORIGIN[1] + 15 * RES
+    q = n_beams // 4
+    expected = {0: x - lo, q: y - lo_y, 2 * q: hi - x, 3 * q: hi_y - y}  # -x, -y, +x, +y
+    for beam, d in expected.items():
+        r = float(ranges[beam])
+        assert d - 1e-5 <= r <= d + step + 1e-5, f"beam {beam}: range {r}, wall at {d}"
+    # a closed box: every beam returns, and nothing is nearer than the nearest wall face
+    assert np.all(np.isfinite(ranges))
+    assert float(ranges.min()) >= min(expected.values()) - 1e-5
+
+
+def test_ranges_are_whole_steps():
+    g = _box()
+    step = lidar.sample_step(g)
+    ranges = lidar.cast(g, 0.37, 4.81, 90, 20.0)
+    k = ranges / step
+    np.testing.assert_allclose(k, np.rint(k), atol=1e-4)
+
+
+def test_beams_without_return_are_inf():
+    occ = np.zeros((40, 40), dtype=bool)  # 20 m x 20 m
+    g = OccupancyGrid(occ, RES)
+    x, y = 10.25, 10.25
+    assert np.all(np.isinf(lidar.cast(g, x, y, 64, 5.0)))
+    # a wall 3 m to the east: the beams that meet it return, the others still do not
+    g2 = g.with_cells(np.arange(15, 26), np.full(11, 26), True)  # x in [13, 13.5), y in [7.5, 13)
+    ranges = lidar.cast(g2, x, y, 64, 5.0)
+    east = 32  # angle 0
+    assert 2.75 - 1e-5 <= ranges[east] <= 3.0 + 1e-5
+    assert np.isinf(ranges[0])  # west
+    assert np.isfinite(ranges).sum() < 64
+    # the same wall beyond range_max is not seen
+    assert np.all(np.isinf(lidar.cast(g2, x, y, 64, 2.5)))
+    # free cells only: seen_cells reports every sample as free and no hit
+    (fr, fc), (hr, hc) = lidar.seen_cells(g, x, y, lidar.cast(g, x, y, 64, 5.0), 5.0)
+    assert len(hr) == 0 and len(fr) > 0
+    assert not g.occupied[fr, fc].any()
+
+
+def test_range_shorter_than_one_sample_step():
+    """No sample point fits in range: nothing can return, so every beam is inf."""
+    g = _box()
+    ranges = lidar.cast(g, 0.1, 5.1, 16, 0.2)
+    assert ranges.shape == (16,) and np.all(np.isinf(ranges))
+    (fr, _), (hr, _) = lidar.seen_cells(g, 0.1, 5.1, ranges, 0.2)
+    assert len(fr) == 0 and len(hr) == 0
+
+
+_OCC = st.lists(st.booleans(), min_size=144, max_size=144).map(lambda b: np.array(b).reshape(12, 12))
+
+
+@st.composite
+def _scene(draw):
+    occ = draw(_OCC).copy()
+    r, c = draw(st.integers(0, 11)), draw(st.integers(0, 11))
+    occ[r, c] = False
+    res = draw(st.sampled_from([0.5, 0.3, 1.0]))
+    g = OccupancyGrid(occ, res, (0.7, -1.1))
+    fu = draw(st.floats(0.0, 1.0, exclude_max=True))
+    fv = draw(st.floats(0.0, 1.0, exclude_max=True))
+    x, y = g.origin[0] + (c + fu) * res, g.origin[1] + (r + fv) * res
+    if g.cell_of(x, y) != (r, c):
+        x, y = g.center_of(r, c)
+    return g, x, y, draw(st.sampled_from([8, 12, 64, 90])), draw(st.floats(0.1, 8.0))
+
+
+@settings(max_examples=80, deadline=None)
+@given(_scene())
+def test_seen_cells_are_true(scene):
+    g, x, y, n_beams, range_max = scene
+    ranges = lidar.cast(g, x, y, n_beams, range_max)
+    (fr, fc), (hr, hc) = lidar.seen_cells(g, x, y, ranges, range_max)
+    ny, nx = g.shape
+    for rows, cols in ((fr, fc), (hr, hc)):
+        assert np.all((rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx))
+    assert not g.occupied[fr, fc].any(), "a cell seen free is occupied"
+    assert g.occupied[hr, hc].all(), "a cell seen hit is free"
+    # the reader needs only the geometry: a blank grid of the same shape reads the same cells
+    blank = g.with_occupied(np.zeros(g.shape, dtype=bool))
+    (br, bc), (bhr, bhc) = lidar.seen_cells(blank, x, y, ranges, range_max)
+    for got, want in ((br, fr), (bc, fc), (bhr, hr), (bhc, hc)):
+        np.testing.assert_array_equal(got, want)
+
+
+@settings(max_examples=80, deadline=None)
+@given(_scene())
+def test_ranges_agree_with_the_grid(scene):
+    g, x, y, n_beams, range_max = scene
+    step = lidar.sample_step(g)
+    ranges = lidar.cast(g, x, y, n_beams, range_max).astype(np.float64)
+    dirs = _beam_dirs(n_beams)
+    for i, r in enumerate(ranges):
+        end = (x + dirs[i, 0] * range_max, y + dirs[i, 1] * range_max)
+        t = first_blocked(g, (x, y), end)
+        if math.isinf(r):
+            continue
+        assert r <= range_max + 1e-5
+        n = int(round(r / step))  # r is float32: locate the sample by its index
+        assert r == pytest.approx(n * step, abs=1e-5)
+
+        def sample(k, i=i):
+            return x + dirs[i, 0] * (k * step), y + dirs[i, 1] * (k * step)
+
+        # the sample at the reported range is in an occupied (or outside) cell ...
+        assert g.is_occupied_cell(*g.cell_of(*sample(n))), f"beam {i}: nothing at range {r}"
+        # ... every sample before it is in a free cell ...
+        for k in range(1, n):
+            assert not g.is_occupied_cell(*g.cell_of(*sample(k))), f"beam {i}: sample {k} inside a wall"
+        # ... and the beam does cross an occupied cell no farther than that
+        assert t is not None and t * range_max <= r + 1e-6
