@@ -10,6 +10,7 @@ from pathlib import Path
 from protocol.config import STRATEGIES, RunConfig, TeamConfig
 
 EXIT_USAGE = 2
+_OPTIONS = {"n_agents": "--agents", "seed": "--seed", "strategy": "--strategy", "map": "--map"}
 
 
 class UserError(Exception):
@@ -20,7 +21,7 @@ def _config(args) -> RunConfig:
     from deploy.inproc import trial_world_defaults
 
     base, goal = trial_world_defaults(args.map, args.base, args.goal)
-    team = TeamConfig(n_agents=args.agents) if args.agents else TeamConfig()
+    team = TeamConfig() if args.agents is None else TeamConfig(n_agents=args.agents)
     return RunConfig(
         seed=args.seed,
         strategy=getattr(args, "strategy", "full"),
@@ -131,8 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ValidationError as exc:
         err = exc.errors()[0]
-        where = ".".join(str(p) for p in err.get("loc", ()))
-        print(f"relink: error: {where}: {err.get('msg')}", file=sys.stderr)
+        field = str(err.get("loc", ("?",))[-1])
+        where = _OPTIONS.get(field, field)
+        print(f"relink: error: {where} {err.get('input')!r}: {err.get('msg')}", file=sys.stderr)
     except (UserError, *USER_ERRORS) as exc:
         print(f"relink: error: {exc}", file=sys.stderr)
     except NotImplementedError as exc:

@@ -1,0 +1,83 @@
+"""The `relink` command line, run as a user runs it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+RESULT_FIELDS = [
+    "seed", "strategy", "solvable", "status", "mission_time_s", "reconnection_time_s",
+    "distance_m", "groups", "chain", "ticks", "wall_s",
+]  # fmt: skip
+
+
+def relink(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=300, cwd=cwd
+    )
+
+
+def test_run_json_prints_one_object_with_the_result_fields():
+    p = relink("run", "--inproc", "--strategy", "full", "--seed", "8", "--json")
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.strip().splitlines()
+    assert len(lines) == 1
+    r = json.loads(lines[0])
+    assert list(r) == RESULT_FIELDS
+    assert r["status"] == "success" and r["seed"] == 8 and r["strategy"] == "full"
+    assert set(r["groups"]) == {"initial", "max", "final"}
+    assert all(set(c) == {"agent", "x", "y"} for c in r["chain"])
+
+
+def test_scenario_export_writes_the_documented_arrays(tmp_path):
+    out = tmp_path / "s.npz"
+    p = relink("scenario", "export", "--seed", "3", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    z = np.load(out)
+    assert set(z.files) >= {"prior", "truth", "resolution", "origin", "base", "goal", "agents", "c_range", "v_range"}
+    assert z["prior"].dtype == np.uint8 and z["truth"].shape == z["prior"].shape == (200, 200)
+    assert z["agents"].shape == (7, 2) and float(z["c_range"]) == 30.0
+    assert (z["prior"] != z["truth"]).any()
+
+
+def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
+    run = tmp_path / "run"
+    p = relink("run", "--inproc", "--strategy", "full", "--seed", "8", "--out", str(run))
+    assert p.returncode == 0, p.stderr
+    for name in ("result.json", "trace.npz", "scenario.relink", "trial.png", "config.json"):
+        assert (run / name).stat().st_size > 0
+    fig = tmp_path / "again.png"
+    p = relink("plot", "--run", str(run), "--out", str(fig))
+    assert p.returncode == 0, p.stderr
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["run", "--inproc", "--map", "no-such-map"], "no-such-map"),
+        (["run", "--inproc", "--agents", "0"], "--agents"),
+        (["run", "--inproc", "--seed", "-1"], "seed"),
+        (["run", "--inproc", "--strategy", "pred"], "not built yet"),
+        (["plot", "--run", "/nonexistent/run"], "not a run directory"),
+        (["run", "--inproc", "--base", "0.2", "0.2"], "base"),
+    ],
+)
+def test_bad_input_gets_one_line_and_exit_status_2(args, says):
+    p = relink(*args)
+    assert p.returncode == 2
+    err = p.stderr.strip().splitlines()
+    assert len(err) == 1 and says in err[0], p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_a_malformed_world_file_is_named_in_the_error(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nsize: [10, 10]\nresolution: 0.5\nbase: [1, 1]\ngoal: [8, 8]\nwalls: []\ncolour: red\n")
+    p = relink("run", "--inproc", "--map", str(bad))
+    assert p.returncode == 2 and "bad.yaml" in p.stderr and "colour" in p.stderr
+    assert "Traceback" not in p.stderr
