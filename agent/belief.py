@@ -13,7 +13,7 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from protocol.grid import OccupancyGrid
-from protocol.lidar import seen_cells
+from protocol.lidar import cast, seen_cells
 from protocol.messages import CellRecord
 
 Cell = tuple[int, int]
@@ -47,6 +47,9 @@ class Belief:
         self.stamps: dict[Cell, Stamp] = {}
         self._grid: OccupancyGrid | None = prior
         self._digest: str | None = None
+        # version vector: observer -> newest record time seen from it (held or superseded)
+        self.held: dict[int, float] = {}
+        self._by_observer: dict[int, list[tuple[float, Cell]]] = {}
 
     @property
     def grid(self) -> OccupancyGrid:
@@ -78,18 +81,43 @@ class Belief:
             if not (0 <= r < ny and 0 <= c < nx):
                 continue
             st = _stamp(rec)
+            t, o = st[0], st[1]
+            if t > self.held.get(o, -1.0):
+                self.held[o] = t
             old = self.stamps.get((r, c))
             if old is None or st > old:
                 self.stamps[(r, c)] = st
+                self._by_observer.setdefault(o, []).append((t, (r, c)))
                 changed.append((r, c, st[2], st[0], st[1]))
         if changed:
             self._grid = None
             self._digest = None
         return changed
 
+    def newer_than(self, held: Mapping[int, float]) -> list[CellRecord]:
+        """The records a node holding version vector `held` may lack."""
+        out: dict[Cell, Stamp] = {}
+        for o, entries in self._by_observer.items():
+            if self.held.get(o, -1.0) <= held.get(o, -1.0):
+                continue
+            horizon = held.get(o, -1.0)
+            for t, cell in reversed(entries):
+                if t <= horizon:
+                    break
+                out[cell] = self.stamps[cell]
+        return as_records(out)
+
     def observe(self, x: float, y: float, ranges: np.ndarray, range_max: float, t: float, me: int):
-        """Turn a scan into records for the cells that differ from the current belief."""
-        (fr, fc), (hr, hc) = seen_cells(self.prior, x, y, ranges, range_max)
+        """Turn a scan into records for the cells that differ from the current belief.
+
+        A beam whose range on the believed map equals the measured one saw nothing new, so
+        only the beams that disagree are examined cell by cell.
+        """
+        expected = cast(self.grid, x, y, len(ranges), range_max)
+        differ = expected != np.asarray(ranges, dtype=np.float32)
+        if not differ.any():
+            return []
+        (fr, fc), (hr, hc) = seen_cells(self.prior, x, y, ranges, range_max, differ)
         occ = self.grid.occupied
         wrong_free = occ[fr, fc]  # seen free, believed occupied
         wrong_occ = ~occ[hr, hc]  # seen occupied, believed free

@@ -41,7 +41,8 @@ def trial_world(config: RunConfig) -> WorldMap:
 
 def mission_of(scenario: Scenario, config: RunConfig) -> Mission:
     w = scenario.world
-    return Mission(w.prior, w.base, w.goal, scenario.agents, config.team, config.dt, config.strategy)
+    doors = tuple(d.rect for d in w.doors)
+    return Mission(w.prior, w.base, w.goal, scenario.agents, config.team, config.dt, config.strategy, doors)
 
 
 def run_trial(

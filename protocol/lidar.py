@@ -92,14 +92,26 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     return ranges
 
 
-def seen_cells(grid: OccupancyGrid, x: float, y: float, ranges: np.ndarray, range_max: float):
+def seen_cells(
+    grid: OccupancyGrid,
+    x: float,
+    y: float,
+    ranges: np.ndarray,
+    range_max: float,
+    beams: np.ndarray | None = None,
+):
     """Cells a scan saw free and cells it saw occupied: ((rows, cols), (rows, cols)).
 
     Only cells inside the grid are returned; the grid argument supplies geometry only.
+    `beams` (a boolean mask) limits the work to some beams of the scan.
     """
-    n_beams = len(ranges)
-    rows, cols = _sample_cells(grid, x, y, n_beams, range_max)
-    n_samples = rows.shape[1]
+    ranges = np.asarray(ranges)
+    offs = _template(len(ranges), sample_step(grid), float(range_max))
+    if beams is not None:
+        idx = np.nonzero(beams)[0]
+        offs, ranges = offs[idx], ranges[idx]
+    rows, cols = grid.cells_of(offs + np.array([x, y]))
+    n_beams, n_samples = rows.shape
     step = sample_step(grid)
     r = np.asarray(ranges, dtype=np.float64)
     finite = np.isfinite(r)
@@ -110,7 +122,7 @@ def seen_cells(grid: OccupancyGrid, x: float, y: float, ranges: np.ndarray, rang
     ny, nx = grid.shape
     inside = (rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)
     free = before & inside
-    beams = np.nonzero(hit_idx < n_samples)[0]
-    hr, hc = rows[beams, hit_idx[beams]], cols[beams, hit_idx[beams]]
+    hit_beams = np.nonzero(hit_idx < n_samples)[0]
+    hr, hc = rows[hit_beams, hit_idx[hit_beams]], cols[hit_beams, hit_idx[hit_beams]]
     hin = (hr >= 0) & (hr < ny) & (hc >= 0) & (hc < nx)
     return (rows[free], cols[free]), (hr[hin], hc[hin])

@@ -93,9 +93,32 @@ class RxBatch(Message):
     frames: list[Frame]
 
 
+# Last known pose of an agent: agent, x, y, time (s) of the pose.
+PoseEntry = tuple[int, float, float, float]
+
+
+class GroupPlan(Message):
+    """A group's plan, computed by its leader (the lowest id in the group) and relayed to the
+    members. `digest` names the information it was computed from; `routes` holds the members'
+    waypoints (interceptions first, the chain goal last); `goals` every agent's chain goal
+    under this plan (predictions included) and `order` the chain order."""
+
+    TYPE: ClassVar[str] = "plan"
+    leader: int = Field(ge=0)
+    k: int = Field(ge=0)
+    digest: str
+    ok: bool
+    reason: str | None = None
+    routes: dict[int, list[tuple[float, float]]] = {}
+    goals: dict[int, tuple[float, float]] = {}
+    order: list[int] = []
+
+
 class Packet(Message):
-    """What a node says on the radio: its pose, change records it thinks the listeners
-    may lack, and the digest of its belief."""
+    """What a node says on the radio each tick: its pose; the change records its listeners
+    may lack; its team knowledge (last known pose of every agent, the records each agent is
+    known to hold as a version vector observer -> newest record time, flags such as
+    trapped or infeasible); and its group's plan."""
 
     TYPE: ClassVar[str] = "pkt"
     src: int = Field(ge=-1)
@@ -104,8 +127,12 @@ class Packet(Message):
     y: float
     records: list[CellRecord] = []
     digest: str = ""
+    team: list[PoseEntry] = []
+    held: dict[int, dict[int, float]] = {}
+    flags: dict[int, str] = {}
+    plan: GroupPlan | None = None
 
 
 MESSAGE_TYPES: dict[str, type[Message]] = {
-    m.TYPE: m for m in (AgentPose, Tick, Observation, Command, Frame, RxBatch, Packet)
+    m.TYPE: m for m in (AgentPose, Tick, Observation, Command, Frame, RxBatch, Packet, GroupPlan)
 }

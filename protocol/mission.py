@@ -21,6 +21,9 @@ class Mission:
     team: TeamConfig
     dt: float
     strategy: str
+    # where the building plan has doors (x, y, w, h): a door the prior shows closed may have
+    # opened, so a team does not give up on a chain before it has looked at them
+    doors: tuple[tuple[float, float, float, float], ...] = ()
 
     @property
     def n_agents(self) -> int:
@@ -39,6 +42,7 @@ class Mission:
                 "team": self.team.model_dump(),
                 "dt": self.dt,
                 "strategy": self.strategy,
+                "doors": [list(d) for d in self.doors],
             },
             use_bin_type=True,
         )
@@ -57,4 +61,5 @@ class Mission:
             team=TeamConfig(**d["team"]),
             dt=d["dt"],
             strategy=d["strategy"],
+            doors=tuple(tuple(float(v) for v in r) for r in d.get("doors", ())),
         )

@@ -84,3 +84,21 @@ def test_observe_records_exactly_the_cells_that_differ():
         assert truth.occupied[r, c] == occupied != prior.occupied[r, c]
         assert (t, who) == (1.0, 0)
     assert b.observe(10.0, 10.0, ranges, 30.0, t=1.2, me=0) == []  # nothing new the second time
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_observe_examines_only_disagreeing_beams_yet_finds_every_difference(seed):
+    from protocol.lidar import seen_cells
+
+    rng = np.random.default_rng(seed)
+    prior = OccupancyGrid(rng.random((50, 50)) < 0.08, 0.5)
+    truth = prior.with_occupied(prior.occupied ^ (rng.random((50, 50)) < 0.05))
+    x, y = rng.uniform(5, 20, size=2)
+    ranges = cast(truth, x, y, 360, 12.0)
+    b = Belief(prior)
+    got = {(r, c, o) for r, c, o, _, _ in b.observe(x, y, ranges, 12.0, t=1.0, me=0)}
+    (fr, fc), (hr, hc) = seen_cells(prior, x, y, ranges, 12.0)
+    want = {(r, c, False) for r, c in zip(fr, fc, strict=True) if prior.occupied[r, c]}
+    want |= {(r, c, True) for r, c in zip(hr, hc, strict=True) if not prior.occupied[r, c]}
+    assert got == want

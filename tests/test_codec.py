@@ -21,6 +21,7 @@ from protocol.messages import (
     Frame,
     Message,
     Observation,
+    GroupPlan,
     Packet,
     RxBatch,
     Tick,
@@ -44,6 +45,18 @@ SCAN = st.lists(st.floats(width=32, allow_nan=False), max_size=40).map(
 
 POSE = st.builds(AgentPose, agent=AGENT, x=FINITE, y=FINITE)
 FRAME = st.builds(Frame, src=NODE, seq=U63, k=U63, payload=st.binary(max_size=64))
+_XY = st.tuples(FINITE, FINITE)
+PLAN = st.builds(
+    GroupPlan,
+    leader=AGENT,
+    k=U63,
+    digest=st.text(max_size=8),
+    ok=st.booleans(),
+    reason=st.none() | st.text(max_size=8),
+    routes=st.dictionaries(AGENT, st.lists(_XY, max_size=3), max_size=2),
+    goals=st.dictionaries(AGENT, _XY, max_size=2),
+    order=st.lists(AGENT, max_size=3),
+)
 STRATEGIES: dict[type[Message], st.SearchStrategy] = {
     AgentPose: POSE,
     Tick: st.builds(
@@ -78,11 +91,25 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
     ),
     Frame: FRAME,
     RxBatch: st.builds(RxBatch, k=U63, agent=NODE, frames=st.lists(FRAME, max_size=4)),
+    GroupPlan: PLAN,
     Packet: st.builds(
-        Packet, src=NODE, k=U63, x=FINITE, y=FINITE, records=st.lists(RECORD, max_size=5), digest=st.text()
+        Packet,
+        src=NODE,
+        k=U63,
+        x=FINITE,
+        y=FINITE,
+        records=st.lists(RECORD, max_size=5),
+        digest=st.text(),
+        team=st.lists(st.tuples(AGENT, FINITE, FINITE, FINITE), max_size=3),
+        held=st.dictionaries(AGENT, st.dictionaries(NODE, FINITE, max_size=2), max_size=2),
+        flags=st.dictionaries(AGENT, st.sampled_from(["trapped", "infeasible"]), max_size=2),
+        plan=st.none() | PLAN,
     ),
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
+_PLAN = GroupPlan(
+    leader=0, k=3, digest="d", ok=True, routes={0: [(1.0, 2.0), (3.0, 4.0)]}, goals={0: (3.0, 4.0)}, order=[0]
+)
 
 # one hand-written valid instance of every type (every optional field set)
 SAMPLES: dict[type[Message], Message] = {
@@ -103,7 +130,19 @@ SAMPLES: dict[type[Message], Message] = {
     Command: Command(k=3, agent=0, x=1.0, y=2.0, frames_sent=2, status="arrived"),
     Frame: Frame(src=0, seq=7, k=3, payload=b"\x00\xffpayload"),
     RxBatch: RxBatch(k=3, agent=1, frames=[Frame(src=0, seq=7, k=2, payload=b"ab")]),
-    Packet: Packet(src=-1, k=3, x=5.0, y=5.0, records=[(1, 2, False, 0.2, 0)], digest="abc"),
+    GroupPlan: _PLAN,
+    Packet: Packet(
+        src=-1,
+        k=3,
+        x=5.0,
+        y=5.0,
+        records=[(1, 2, False, 0.2, 0)],
+        digest="abc",
+        team=[(0, 1.0, 2.0, 0.4)],
+        held={0: {0: 0.4, -1: 0.2}},
+        flags={2: "trapped"},
+        plan=_PLAN,
+    ),
 }
 
 
