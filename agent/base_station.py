@@ -3,29 +3,23 @@ moves and never plans."""
 
 from __future__ import annotations
 
-from collections import Counter
-
-from agent.belief import Belief
-from protocol.codec import DecodeError, decode, encode
+from agent.knowledge import NodeState
+from protocol.codec import encode
 from protocol.comms import BASE
-from protocol.messages import Packet, RxBatch
+from protocol.messages import RxBatch
 from protocol.mission import Mission
 
 
 class BaseStation:
     def __init__(self, mission: Mission) -> None:
         self.mission = mission
-        self.belief = Belief(mission.prior)
-        self.dropped: Counter[str] = Counter()
+        self.node = NodeState(BASE, mission)
+
+    @property
+    def belief(self):
+        return self.node.belief
 
     def step(self, k: int, inbox: RxBatch) -> list[bytes]:
-        for frame in inbox.frames:
-            try:
-                pkt = decode(frame.payload, Packet)
-            except DecodeError as exc:
-                self.dropped[exc.reason] += 1
-                continue
-            if pkt.records:
-                self.belief.merge(pkt.records)
+        self.node.hear_all(inbox)
         x, y = self.mission.base
-        return [encode(Packet(src=BASE, k=k, x=x, y=y, digest=self.belief.digest))]
+        return [encode(self.node.packet(k, x, y))]

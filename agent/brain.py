@@ -1,21 +1,19 @@
 """The robot's brain, sans I/O: `step(observation, inbox) -> (command, outbox)`.
 
-The brain owns the belief and the team knowledge; a strategy (full, search, pred) turns them
-into a waypoint. It never reads a clock or a socket, so the same inputs give the same
-outputs in one process or in many.
+The brain owns the node state (belief and team knowledge); a strategy (full, search, pred)
+turns it into a waypoint and a plan to tell. It never reads a clock or a socket, so the
+same inputs give the same outputs in one process or in many.
 """
 
 from __future__ import annotations
 
-from collections import Counter
-
 import numpy as np
 
-from agent.belief import Belief
 from agent.fields import FieldCache
+from agent.knowledge import NodeState
 from agent.strategies import make_strategy
-from protocol.codec import DecodeError, decode, encode
-from protocol.messages import Command, Observation, Packet, RxBatch
+from protocol.codec import encode
+from protocol.messages import Command, Observation, RxBatch
 from protocol.mission import Mission
 
 
@@ -23,16 +21,17 @@ class Brain:
     def __init__(self, me: int, mission: Mission) -> None:
         self.me = me
         self.mission = mission
-        self.belief = Belief(mission.prior)
+        self.node = NodeState(me, mission)
         self.cache = FieldCache()
-        # last known position of every agent and the tick it is from
-        self.poses: dict[int, tuple[float, float]] = {i: tuple(p) for i, p in enumerate(mission.start)}
-        self.pose_tick: dict[int, int] = {i: 0 for i in range(mission.n_agents)}
-        self.dropped: Counter[str] = Counter()
         self.k = 0
         self.pose = tuple(mission.start[me])
         self.sent_pose = self.pose
+        self.last_ranges: np.ndarray | None = None
         self.strategy = make_strategy(mission.strategy, self)
+
+    @property
+    def belief(self):
+        return self.node.belief
 
     @property
     def t(self) -> float:
@@ -42,35 +41,16 @@ class Brain:
         self.k = obs.k
         self.sent_pose = self.pose  # what the others last heard of us
         self.pose = (obs.x, obs.y)
-        self.poses[self.me], self.pose_tick[self.me] = self.pose, obs.k
+        self.node.set_pose(obs.x, obs.y, self.t)
         if obs.revealed:
             self.belief.merge(obs.revealed)
+        ranges = np.frombuffer(obs.ranges, dtype="<f4")
+        self.last_ranges = ranges
         if self.strategy.senses:
-            ranges = np.frombuffer(obs.ranges, dtype="<f4")
             self.belief.observe(obs.x, obs.y, ranges, obs.range_max, self.t, self.me)
-        for frame in inbox.frames:
-            try:
-                pkt = decode(frame.payload, Packet)
-            except DecodeError as exc:
-                self.dropped[exc.reason] += 1
-                continue
-            self.hear(pkt)
+        self.node.hear_all(inbox)
         waypoint, status = self.strategy.decide()
-        out = self.strategy.packet()
-        cmd = Command(
-            k=obs.k, agent=self.me, x=waypoint[0], y=waypoint[1], frames_sent=len(out), status=status
-        )
-        return cmd, [encode(p) for p in out]
-
-    def hear(self, pkt: Packet) -> None:
-        if 0 <= pkt.src < self.mission.n_agents and pkt.src != self.me:
-            if pkt.k >= self.pose_tick.get(pkt.src, -1):
-                self.poses[pkt.src], self.pose_tick[pkt.src] = (pkt.x, pkt.y), pkt.k
-        if pkt.records:
-            self.belief.merge(pkt.records)
-        self.strategy.heard(pkt)
-
-    def own_packet(self, **fields) -> Packet:
-        return Packet(
-            src=self.me, k=self.k, x=self.pose[0], y=self.pose[1], digest=self.belief.digest, **fields
-        )
+        self.node.set_flag(status if status in ("trapped", "infeasible") else None)
+        pkt = self.node.packet(self.k, obs.x, obs.y, self.strategy.plan_to_tell())
+        cmd = Command(k=obs.k, agent=self.me, x=waypoint[0], y=waypoint[1], frames_sent=1, status=status)
+        return cmd, [encode(pkt)]

@@ -89,6 +89,22 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_bench_paper(args) -> int:
+    from deploy.bench import BenchInputError, bench_paper, table_text
+
+    try:
+        summary = bench_paper(
+            _config(args), args.trials, args.seed, Path(args.out), jobs=args.jobs, strategies=args.strategies
+        )
+    except BenchInputError as exc:
+        raise UserError(str(exc)) from None
+    print(table_text(summary))
+    print(
+        f"wrote {args.out}/results.csv, summary.json, fig4_solvable.png, fig5_unsolvable.png", file=sys.stderr
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="relink", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -118,6 +134,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
     p.add_argument("--out", metavar="FILE.png")
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("bench", help="benchmarks")
+    bsub = p.add_subparsers(dest="bench_command", required=True)
+    b = bsub.add_parser(
+        "paper", help="the paper's Sect. 5: every seed with every strategy, CSV, summary, Fig. 4-5"
+    )
+    _add_trial_args(b)
+    b.add_argument("--trials", type=int, default=100, help="number of seeds, from --seed on (default 100)")
+    b.add_argument(
+        "--strategies", default=",".join(STRATEGIES), help="comma-separated (default full,search,pred)"
+    )
+    b.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
+    b.add_argument(
+        "--out", required=True, metavar="DIR", help="results.csv, summary.json and figures go here"
+    )
+    b.set_defaults(func=cmd_bench_paper)
     return parser
 
 

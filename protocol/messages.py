@@ -118,7 +118,8 @@ class Packet(Message):
     """What a node says on the radio each tick: its pose; the change records its listeners
     may lack; its team knowledge (last known pose of every agent, the records each agent is
     known to hold as a version vector observer -> newest record time, flags such as
-    trapped or infeasible); and its group's plan."""
+    trapped or infeasible, when an agent was last looked for and not found); and its
+    group's plan."""
 
     TYPE: ClassVar[str] = "pkt"
     src: int = Field(ge=-1)
@@ -130,6 +131,7 @@ class Packet(Message):
     team: list[PoseEntry] = []
     held: dict[int, dict[int, float]] = {}
     flags: dict[int, str] = {}
+    missed: dict[int, float] = {}  # agent -> when an interception found it missing (s)
     plan: GroupPlan | None = None
 
 

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from agent.chain import ChainPlan, plan_chain
 from agent.motion import PathFollower
-from protocol.messages import AgentStatus, Packet
+from protocol.messages import AgentStatus, GroupPlan
 
 if TYPE_CHECKING:
     from agent.brain import Brain
@@ -39,8 +39,6 @@ class Strategy:
     def decide(self) -> tuple[tuple[float, float], AgentStatus]:
         raise NotImplementedError
 
-    def heard(self, pkt: Packet) -> None:
-        """Hook for strategies that keep more team knowledge than poses and records."""
-
-    def packet(self) -> list[Packet]:
-        return [self.brain.own_packet()]
+    def plan_to_tell(self) -> GroupPlan | None:
+        """The group plan this agent relays (a leader's own, or the one it follows)."""
+        return None

@@ -22,7 +22,8 @@ class FullStrategy(Strategy):
             if b.k == 0:
                 positions = dict(enumerate(b.mission.start))
             else:
-                positions = {**b.poses, b.me: b.sent_pose}
+                positions = {a: b.node.position(a) for a in b.node.poses}
+                positions[b.me] = b.sent_pose
             self.follow(self.chain_plan(positions))
             self.planned_on = b.belief.digest
         return self.step_toward_goal()

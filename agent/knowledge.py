@@ -1,0 +1,138 @@
+"""What a node knows and says: its belief and its team knowledge, merged from every packet
+heard and told in every packet sent. Agents and the base station share this one core.
+
+Team knowledge: every agent's last known pose and its time, the records each agent is
+known to hold (a version vector: observer -> newest record time), each agent's flag
+(trapped, infeasible) as fresh as its pose, and when an agent was looked for and missed.
+All of it merges by "newer wins", so the order in which packets arrive does not matter.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from agent.belief import Belief
+from protocol.codec import DecodeError, decode
+from protocol.messages import GroupPlan, Packet, PoseEntry, RxBatch
+from protocol.mission import Mission
+
+
+class NodeState:
+    def __init__(self, me: int, mission: Mission) -> None:
+        self.me = me
+        self.mission = mission
+        self.belief = Belief(mission.prior)
+        n = mission.n_agents
+        self.poses: dict[int, tuple[float, float, float]] = {
+            i: (float(p[0]), float(p[1]), 0.0) for i, p in enumerate(mission.start)
+        }
+        self.held: dict[int, dict[int, float]] = {i: {} for i in range(-1, n)}
+        self.flags: dict[int, str] = {}
+        self.missed: dict[int, float] = {}
+        self.neighbours: set[int] = set()  # nodes heard directly during the last tick
+        self.plans: dict[int, GroupPlan] = {}  # newest plan heard from each leader
+        self.dropped: Counter[str] = Counter()
+
+    def set_pose(self, x: float, y: float, t: float) -> None:
+        if self.me >= 0:
+            self.poses[self.me] = (x, y, t)
+
+    def set_flag(self, status: str | None) -> None:
+        if status is None:
+            self.flags.pop(self.me, None)
+        else:
+            self.flags[self.me] = status
+
+    def hear_all(self, inbox: RxBatch) -> list[Packet]:
+        self.neighbours = set()
+        heard = []
+        for frame in inbox.frames:
+            try:
+                pkt = decode(frame.payload, Packet)
+            except DecodeError as exc:
+                self.dropped[exc.reason] += 1
+                continue
+            if pkt.src == self.me or not (-1 <= pkt.src < self.mission.n_agents):
+                self.dropped["bad-source"] += 1
+                continue
+            self.neighbours.add(pkt.src)
+            self.hear(pkt)
+            heard.append(pkt)
+        return heard
+
+    def hear(self, pkt: Packet) -> None:
+        n = self.mission.n_agents
+        if pkt.records:
+            self.belief.merge(pkt.records)
+        for agent, x, y, t in pkt.team:
+            if agent == self.me or not 0 <= agent < n:
+                continue
+            if t > self.poses[agent][2]:
+                self.poses[agent] = (x, y, t)
+                if agent in pkt.flags:
+                    self.flags[agent] = pkt.flags[agent]
+                else:
+                    self.flags.pop(agent, None)
+        for agent, vv in pkt.held.items():
+            if agent == self.me or agent not in self.held:
+                continue
+            mine = self.held[agent]
+            for o, t in vv.items():
+                if t > mine.get(o, -1.0):
+                    mine[o] = t
+        for agent, t in pkt.missed.items():
+            if 0 <= agent < n and t > self.missed.get(agent, -1.0):
+                self.missed[agent] = t
+        if pkt.plan is not None:
+            old = self.plans.get(pkt.plan.leader)
+            if old is None or pkt.plan.k > old.k:
+                self.plans[pkt.plan.leader] = pkt.plan
+
+    def team_entries(self) -> list[PoseEntry]:
+        return [(a, x, y, t) for a, (x, y, t) in sorted(self.poses.items())]
+
+    def packet(self, k: int, x: float, y: float, plan: GroupPlan | None = None) -> Packet:
+        """This tick's packet: records that any neighbour may lack, and all team knowledge."""
+        self.held[self.me] = dict(self.belief.held)
+        horizon: dict[int, float] = {}
+        if self.neighbours:
+            observers = set(self.belief.held)
+            for o in observers:
+                horizon[o] = min(self.held.get(j, {}).get(o, -1.0) for j in self.neighbours)
+            records = self.belief.newer_than(horizon)
+        else:
+            records = []
+        return Packet(
+            src=self.me,
+            k=k,
+            x=x,
+            y=y,
+            records=records,
+            digest=self.belief.digest,
+            team=self.team_entries(),
+            held={a: dict(v) for a, v in self.held.items() if v},
+            flags=dict(self.flags),
+            missed=dict(self.missed),
+            plan=plan,
+        )
+
+    def fresh(self, t: float, window: float) -> set[int]:
+        """Agents heard of within `window` seconds: the group this node is in."""
+        return {a for a, (_, _, ta) in self.poses.items() if t - ta <= window + 1e-9}
+
+    def position(self, agent: int) -> tuple[float, float]:
+        x, y, _ = self.poses[agent]
+        return (x, y)
+
+    def door_cells(self) -> tuple[np.ndarray, np.ndarray]:
+        grid = self.mission.prior
+        rows, cols = [], []
+        for rect in self.mission.doors:
+            r, c = grid.rect_cells(*rect)
+            rows.append(r)
+            cols.append(c)
+        if not rows:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return np.concatenate(rows), np.concatenate(cols)
