@@ -38,7 +38,17 @@ def test_scenario_export_writes_the_documented_arrays(tmp_path):
     p = relink("scenario", "export", "--seed", "3", "--out", str(out))
     assert p.returncode == 0, p.stderr
     z = np.load(out)
-    assert set(z.files) >= {"prior", "truth", "resolution", "origin", "base", "goal", "agents", "c_range", "v_range"}
+    assert set(z.files) >= {
+        "prior",
+        "truth",
+        "resolution",
+        "origin",
+        "base",
+        "goal",
+        "agents",
+        "c_range",
+        "v_range",
+    }
     assert z["prior"].dtype == np.uint8 and z["truth"].shape == z["prior"].shape == (200, 200)
     assert z["agents"].shape == (7, 2) and float(z["c_range"]) == 30.0
     assert (z["prior"] != z["truth"]).any()
@@ -77,7 +87,9 @@ def test_bad_input_gets_one_line_and_exit_status_2(args, says):
 
 def test_a_malformed_world_file_is_named_in_the_error(tmp_path):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("name: x\nsize: [10, 10]\nresolution: 0.5\nbase: [1, 1]\ngoal: [8, 8]\nwalls: []\ncolour: red\n")
+    bad.write_text(
+        "name: x\nsize: [10, 10]\nresolution: 0.5\nbase: [1, 1]\ngoal: [8, 8]\nwalls: []\ncolour: red\n"
+    )
     p = relink("run", "--inproc", "--map", str(bad))
     assert p.returncode == 2 and "bad.yaml" in p.stderr and "colour" in p.stderr
     assert "Traceback" not in p.stderr

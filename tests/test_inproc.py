@@ -36,7 +36,10 @@ def test_trial_changes_really_change_the_map(office):
     assert (sc.final_truth.occupied != office.prior.occupied).sum() > 20
     for ev in sc.events:
         if ev.kind == "obstacle":
-            assert all(distance(p, (ev.rect[0] + ev.rect[2] / 2, ev.rect[1] + ev.rect[3] / 2)) > 3.0 for p in sc.agents)
+            assert all(
+                distance(p, (ev.rect[0] + ev.rect[2] / 2, ev.rect[1] + ev.rect[3] / 2)) > 3.0
+                for p in sc.agents
+            )
 
 
 def test_same_seed_gives_the_same_result():
