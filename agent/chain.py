@@ -9,14 +9,14 @@ agents moved on an unchanged map costs none (the fields are cached by map and so
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from agent.fields import FieldCache, value_at
-from agent.paths import Point, plan_path
+from agent.paths import Point, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
@@ -157,6 +157,25 @@ def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
     return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
 
 
+def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache):
+    base_field = cache.field(grid, base)
+    through = []
+    for v in vias:
+        length = value_at(base_field, grid, v) + value_at(goal_field, grid, v)
+        if math.isfinite(length):
+            through.append((length, tuple(v)))
+    for _, v in sorted(through):
+        first = plan_path(base_field, grid, v, base)
+        second = plan_path(goal_field, grid, v, goal)
+        if first is None or second is None:
+            continue
+        path = shortcut(grid, first[::-1] + second[1:])
+        goals = relay_goals(grid, path, c_range, limit=n_agents)
+        if not isinstance(goals, str):
+            return tuple(path), goals
+    return None
+
+
 def plan_chain(
     grid: OccupancyGrid,
     agents: Mapping[int, Point],
@@ -164,8 +183,15 @@ def plan_chain(
     goal: Point,
     c_range: float,
     cache: FieldCache | None = None,
+    vias: Sequence[Point] = (),
 ) -> ChainPlan:
-    """Alg. 1 for the agents given (their current positions) on the map given."""
+    """Alg. 1 for the agents given (their current positions) on the map given.
+
+    The chain path is the shortest path from the base to the goal. Where it needs more
+    relays than there are agents, a longer path with fewer turns may not: the paths through
+    each of `vias` (door centres, say) are tried in order of length, and the first the team
+    can cover is the chain path. This extends the paper's Alg. 1, which gives up there.
+    """
     cache = cache or FieldCache()
     g = grid
     goal_field = cache.field(g, goal)
@@ -174,6 +200,10 @@ def plan_chain(
         return ChainPlan(False, NO_PATH)
     chain = tuple(chain)
     goals = relay_goals(g, list(chain), c_range, limit=len(agents))
+    if goals == NOT_ENOUGH_AGENTS and vias:
+        found = _chain_via(g, base, goal, c_range, len(agents), vias, goal_field, cache)
+        if found is not None:
+            chain, goals = found
     if isinstance(goals, str):
         return ChainPlan(False, goals, chain_path=chain)
     ids = sorted(agents)

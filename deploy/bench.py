@@ -286,6 +286,14 @@ def _solvable_or_none(config: RunConfig) -> bool | None:
         return None
 
 
+def _quiet_worker() -> None:
+    """Workers ignore Ctrl-C: the parent alone handles it (and ends them), so one interrupt gives one
+    message instead of a traceback per worker."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class BenchProgress:
     """Trials done / total on stderr: a rich bar on a terminal, else a plain line every ~10 %."""
 
@@ -363,11 +371,13 @@ def run_bench(
     jobs: int,
     progress: BenchProgress | None = None,
     note: Callable[[str], None] | None = None,
+    worker: Callable[[RunConfig], tuple[str, dict | None, str]] = run_one,
 ) -> tuple[list[dict], list[str]]:
     """Run every seed with every strategy in `jobs` spawned worker processes.
 
     Returns (rows, skipped strategies). A strategy whose trials say "not built yet" is skipped whole:
-    its pending trials are cancelled and nothing of it is recorded."""
+    its pending trials are cancelled and nothing of it is recorded. `worker` (a module-level function,
+    so spawn can import it) is there for tests."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -377,9 +387,10 @@ def run_bench(
     skipped: list[str] = []
     dump = base.model_dump()
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(tasks))), mp_context=ctx) as pool:
+    n_workers = max(1, min(jobs, len(tasks)))
+    with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_quiet_worker) as pool:
         futures: dict[Future, tuple[int, str]] = {
-            pool.submit(run_one, RunConfig(**{**dump, "seed": seed, "strategy": s})): (seed, s)
+            pool.submit(worker, RunConfig(**{**dump, "seed": seed, "strategy": s})): (seed, s)
             for seed, s in tasks
         }
         try:
@@ -390,7 +401,11 @@ def run_bench(
                 try:
                     kind, row, why = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. a worker process that died
-                    kind, row, why = "error", error_row(seed, s, None), f"{type(exc).__name__}: {exc}"
+                    kind, row, why = (
+                        "error",
+                        error_row(seed, s, None),
+                        f"{type(exc).__name__}: {exc}".splitlines()[0],
+                    )
                 if kind == "not-built":
                     skipped.append(s)
                     for f, (_, s2) in futures.items():
@@ -408,8 +423,11 @@ def run_bench(
                 rows.append(row)
                 if progress is not None:
                     progress.advance()
-        except BaseException:
+        except BaseException:  # Ctrl-C included: stop our own workers now rather than finish their trials
+            procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
             pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                proc.terminate()
             raise
     return sort_rows(rows), skipped
 
@@ -436,11 +454,16 @@ def _bars(ax, groups: list[tuple[str, dict]], ylabel: str, title: str) -> None:
         vals = [st[key] for _, st in groups]
         ax.bar(xs, vals, width, color=_BAR_COLOURS[key], label=key, edgecolor="white", linewidth=0.5)
         for x, v in zip(xs, vals, strict=True):
-            txt = f"{v:.0f}" if top >= 100 else (f"{v:.1f}" if top >= 10 else f"{v:.2f}")
+            if top >= 100 or float(v).is_integer():
+                txt = f"{v:.0f}"
+            else:
+                txt = f"{v:.1f}" if top >= 10 else f"{v:.2f}"
             ax.text(x, v + 0.01 * top, txt, ha="center", va="bottom", fontsize=7)
     ax.set_xticks(range(len(groups)))
     ax.set_xticklabels([f"{label}\n(n={st['n']})" for label, st in groups], fontsize=8)
     ax.set_ylim(0, top * 1.12)
+    half = max(len(groups), 3) / 2  # room for three categories, so bar widths match across panels
+    ax.set_xlim((len(groups) - 1) / 2 - half, (len(groups) - 1) / 2 + half)
     ax.grid(axis="y", alpha=0.3)
     ax.set_axisbelow(True)
 
@@ -452,7 +475,7 @@ def _figure(panels, suptitle: str, out: Path, ncols: int) -> Path:
     import matplotlib.pyplot as plt
 
     nrows = math.ceil(len(panels) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.9 * nrows), dpi=110, squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 4.3 * nrows), dpi=110, squeeze=False)
     for ax, (groups, ylabel, title) in zip(axes.flat, panels, strict=False):
         _bars(ax, groups, ylabel, title)
     for ax in list(axes.flat)[len(panels) :]:
@@ -500,6 +523,10 @@ def _f(v, fmt: str = ".2f") -> str:
     return "-" if v is None else format(v, fmt)
 
 
+def _plural(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
 def table_text(summary: dict) -> str:
     """The stdout table: what to compare with the paper at a glance (ratios to Full, same scenarios)."""
     n = summary["scenarios"]
@@ -541,7 +568,8 @@ def table_text(summary: dict) -> str:
     run = summary.get("run")
     if run:
         lines.append(
-            f"{run['runs']} trials ({len(summary['seeds'])} seeds x {len(summary['strategies'])} strategies) "
+            f"{run['runs']} trials ({len(summary['seeds'])} seeds x "
+            f"{_plural(len(summary['strategies']), 'strategy', 'strategies')}) "
             f"in {run['wall_s']:.1f} s wall, {run['trials_per_min']:.1f} trials/min, {run['jobs']} jobs"
         )
     return "\n".join(lines)

@@ -71,7 +71,8 @@ def _place_team(world: WorldMap, prior: OccupancyGrid, config: RunConfig, rng) -
         picks = cells[rng.choice(len(cells), n, replace=False)]
         return [_jitter(prior, r, c, rng) for r, c in picks]
     # deployment: the team left the base along its initial plan and is caught on the way
-    plan = plan_chain(prior, dict.fromkeys(range(n), world.base), world.base, world.goal, config.team.c_range)
+    start = dict.fromkeys(range(n), world.base)
+    plan = plan_chain(prior, start, world.base, world.goal, config.team.c_range, vias=door_centres(world))
     if not plan.ok:
         raise TrialError(f"map {world.name!r}: no initial chain on the prior map ({plan.reason})")
     out = []
@@ -112,11 +113,15 @@ def _rect_distance(rect, p) -> float:
     return float(np.hypot(dx, dy))
 
 
+def door_centres(world: WorldMap) -> tuple[tuple[float, float], ...]:
+    return tuple((x + w / 2, y + h / 2) for x, y, w, h in (d.rect for d in world.doors))
+
+
 def truth_plan(scenario: Scenario, config: RunConfig, cache: FieldCache | None = None) -> ChainPlan:
     """Alg. 1 on the final true map for the team where it starts."""
     agents = dict(enumerate(scenario.agents))
     w = scenario.world
-    return plan_chain(scenario.final_truth, agents, w.base, w.goal, config.team.c_range, cache)
+    return plan_chain(scenario.final_truth, agents, w.base, w.goal, config.team.c_range, cache, door_centres(w))
 
 
 def solvable(scenario: Scenario, config: RunConfig) -> bool:

@@ -99,9 +99,10 @@ PoseEntry = tuple[int, float, float, float]
 
 class GroupPlan(Message):
     """A group's plan, computed by its leader (the lowest id in the group) and relayed to the
-    members. `digest` names the information it was computed from; `routes` holds the members'
-    waypoints (interceptions first, the chain goal last); `goals` every agent's chain goal
-    under this plan (predictions included) and `order` the chain order."""
+    members. `digest` names the information it was computed from; `routes` holds each
+    member's legs (x, y, target): interceptions of agent `target` first, the chain goal
+    last with target -1; `goals` is every agent's chain goal under this plan (predictions
+    included) and `order` the chain order from the base."""
 
     TYPE: ClassVar[str] = "plan"
     leader: int = Field(ge=0)
@@ -109,7 +110,7 @@ class GroupPlan(Message):
     digest: str
     ok: bool
     reason: str | None = None
-    routes: dict[int, list[tuple[float, float]]] = {}
+    routes: dict[int, list[tuple[float, float, int]]] = {}
     goals: dict[int, tuple[float, float]] = {}
     order: list[int] = []
 

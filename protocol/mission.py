@@ -29,6 +29,10 @@ class Mission:
     def n_agents(self) -> int:
         return len(self.start)
 
+    @property
+    def door_centres(self) -> tuple[tuple[float, float], ...]:
+        return tuple((x + w / 2, y + h / 2) for x, y, w, h in self.doors)
+
     def to_bytes(self) -> bytes:
         return msgpack.packb(
             {

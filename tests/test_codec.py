@@ -53,7 +53,7 @@ PLAN = st.builds(
     digest=st.text(max_size=8),
     ok=st.booleans(),
     reason=st.none() | st.text(max_size=8),
-    routes=st.dictionaries(AGENT, st.lists(_XY, max_size=3), max_size=2),
+    routes=st.dictionaries(AGENT, st.lists(st.tuples(FINITE, FINITE, NODE), max_size=3), max_size=2),
     goals=st.dictionaries(AGENT, _XY, max_size=2),
     order=st.lists(AGENT, max_size=3),
 )
@@ -108,7 +108,7 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
 _PLAN = GroupPlan(
-    leader=0, k=3, digest="d", ok=True, routes={0: [(1.0, 2.0), (3.0, 4.0)]}, goals={0: (3.0, 4.0)}, order=[0]
+    leader=0, k=3, digest="d", ok=True, routes={0: [(1.0, 2.0, 3), (3.0, 4.0, -1)]}, goals={0: (3.0, 4.0)}, order=[0]
 )
 
 # one hand-written valid instance of every type (every optional field set)

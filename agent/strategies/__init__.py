@@ -11,8 +11,9 @@ if TYPE_CHECKING:
 
 def make_strategy(name: str, brain: Brain) -> Strategy:
     from agent.strategies.full import FullStrategy
+    from agent.strategies.pred import PredStrategy
 
-    table = {"full": FullStrategy}
+    table = {"full": FullStrategy, "pred": PredStrategy}
     if name not in table:
         raise NotImplementedError(f"strategy {name!r} is not built yet (built: {', '.join(table)})")
     return table[name](brain)

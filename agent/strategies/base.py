@@ -22,7 +22,8 @@ class Strategy:
 
     def chain_plan(self, positions) -> ChainPlan:
         m = self.brain.mission
-        return plan_chain(self.brain.belief.grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache)
+        grid = self.brain.belief.grid
+        return plan_chain(grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres)
 
     def follow(self, plan: ChainPlan) -> None:
         self.plan = plan

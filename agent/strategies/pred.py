@@ -1,0 +1,276 @@
+"""Pred: the paper's prediction-based planner (Alg. 2 and Alg. 3).
+
+The group's leader (its lowest id) plans for the group and relays the plan; members follow
+the newest plan of their leader, so a group converges on one plan. A plan is computed:
+
+1. groups from own information: my group is whoever I heard of within a few ticks; the
+   others are grouped by their last known positions (range and line of sight on my map);
+2. for every other group, its predicted information (the records it is known to hold, plus
+   what it would see from where it was, with cell states from my belief) and its
+   predicted plan by Alg. 1 (Alg. 2, l. 4-7);
+3. my group's plan by Alg. 1 on my information, with the others where their predicted
+   plans have taken them by now; then, in chain order, a member whose parent or child is
+   in another group that (by prediction) heads for a different goal first intercepts it
+   to hand over the information (Alg. 3).
+
+A member that reaches an interception point and does not find its target says so (`missed`);
+the target is then predicted at the end of its path, and once missed there it counts as
+lost and the chain is planned without it. A plan that fails on the belief is retried on the
+optimistic belief (unverified doors of the building plan open): the team goes to look, and
+concludes `infeasible` only when even that fails. An agent that can reach nothing tours its
+region (see `agent.trapped`) and reports itself trapped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agent.chain import ChainPlan, plan_chain
+from agent.fields import value_at
+from agent.motion import PathFollower
+from agent.paths import plan_path, point_at
+from agent.strategies.base import Strategy
+from agent.trapped import TrappedRoutine
+from protocol.comms import comm_graph, components
+from protocol.geometry import distance, polyline_length
+from protocol.grid import OccupancyGrid
+from protocol.lidar import seen_cells
+from protocol.messages import GroupPlan
+
+GOAL_MATCH = 1.0  # goals closer than this (m) are the same goal
+OVERDUE_SLACK = 10.0  # s after its predicted arrival an expected agent is looked for
+REPLAN_EVERY = 25  # ticks: predictions move with time even when information does not
+Leg = tuple[float, float, int]
+
+
+class PredStrategy(Strategy):
+    def __init__(self, brain) -> None:
+        super().__init__(brain)
+        self.own_plan: GroupPlan | None = None
+        self.own_key: tuple | None = None
+        self.own_k = -(10**9)
+        self.following: GroupPlan | None = None
+        self.legs: list[Leg] = []
+        self.leg_follower: PathFollower | None = None
+        self.leg_key: tuple | None = None
+        self.trapped = TrappedRoutine(brain)
+        self._info_cache: dict[tuple, OccupancyGrid] = {}
+
+    # -- the group ----------------------------------------------------------------------
+    def group(self) -> set[int]:
+        b = self.brain
+        window = (b.mission.n_agents + 1) * b.mission.dt
+        return b.node.fresh(b.t, window) | {b.me}
+
+    def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
+        node = self.brain.node
+        if j in group:
+            return False
+        if node.flags.get(j) == "trapped":
+            return True
+        missed = node.missed.get(j, -1.0)
+        return missed > node.poses[j][2] + travel + OVERDUE_SLACK
+
+    # -- decide -------------------------------------------------------------------------
+    def decide(self):
+        b = self.brain
+        group = self.group()
+        leader = min(group)
+        plan = None
+        if leader != b.me:
+            heard = b.node.plans.get(leader)
+            if heard is not None and b.me in heard.routes and b.k - heard.k <= 2 * REPLAN_EVERY:
+                plan = heard
+        if plan is None:
+            plan = self.plan_for(group)
+        if plan is not self.following:
+            self.adopt(plan)
+        if not plan.ok or b.me not in plan.goals:
+            # no chain, or a spare: see whether there is anything to reach at all
+            wp, status = self.trapped.step(self.optimistic(b.belief.grid))
+            if status == "trapped":
+                return b.pose, "trapped"
+            if status == "touring":
+                return wp, "active"
+            if not plan.ok:
+                return b.pose, "infeasible"
+        return self.follow_legs(group)
+
+    def plan_to_tell(self) -> GroupPlan | None:
+        return self.following
+
+    def plan_for(self, group: set[int]) -> GroupPlan:
+        b = self.brain
+        node = b.node
+        key = (
+            b.belief.digest,
+            frozenset(group),
+            tuple(sorted(node.missed.items())),
+            tuple(sorted(node.flags.items())),
+        )
+        if self.own_plan is None or key != self.own_key or b.k - self.own_k >= REPLAN_EVERY:
+            self.own_plan = self.compute(group)
+            self.own_key, self.own_k = key, b.k
+        return self.own_plan
+
+    def adopt(self, plan: GroupPlan) -> None:
+        self.following = plan
+        legs = [tuple(leg) for leg in plan.routes.get(self.brain.me, [])]
+        if legs != self.legs:
+            self.legs = legs
+            self.leg_follower, self.leg_key = None, None
+
+    # -- Alg. 2 and 3 -------------------------------------------------------------------
+    def compute(self, group: set[int]) -> GroupPlan:
+        b = self.brain
+        m, node = b.mission, b.node
+        grid = b.belief.grid
+        t, v = b.t, m.team.speed
+        others = [j for j in range(m.n_agents) if j not in group and not self.lost(j, group)]
+        # Alg. 2: the other groups, their information and their plans, from my information
+        predicted: dict[int, ChainPlan] = {}
+        where: dict[int, tuple[float, float]] = {}
+        travel: dict[int, float] = {}
+        last = {j: node.position(j) for j in others}
+        for g in components(comm_graph(grid, last, m.team.c_range)) if last else []:
+            info = self.predicted_information(g, grid)
+            everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
+            plan = plan_chain(info, everyone, m.base, m.goal, m.team.c_range, b.cache, m.door_centres)
+            for j in g:
+                predicted[j] = plan
+                path = list(plan.paths.get(j) or [last[j]])
+                travel[j] = polyline_length(path)
+                elapsed = t - node.poses[j][2]
+                missed_on_way = node.missed.get(j, -1.0) > node.poses[j][2]
+                where[j] = path[-1] if missed_on_way else point_at(path, v * elapsed)
+        others = [j for j in others if not self.lost(j, group, travel.get(j, 0.0))]
+        positions = {a: node.position(a) for a in sorted(group)}
+        positions.update({j: where[j] for j in others})
+        plan = plan_chain(grid, positions, m.base, m.goal, m.team.c_range, b.cache, m.door_centres)
+        if not plan.ok:
+            optimistic = self.optimistic(grid)
+            if optimistic is not grid:
+                plan = plan_chain(
+                    optimistic, positions, m.base, m.goal, m.team.c_range, b.cache, m.door_centres
+                )
+        if not plan.ok:
+            return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
+        # Alg. 3: interceptions along the chain order, for the members of my group
+        order = plan.order
+        routes: dict[int, list[Leg]] = {}
+        for idx, a in enumerate(order):
+            if a not in group:
+                continue
+            legs: list[Leg] = []
+            for nb in (order[idx - 1] if idx > 0 else None, order[idx + 1] if idx + 1 < len(order) else None):
+                if nb is None or nb in group or nb not in predicted:
+                    continue
+                theirs = predicted[nb].goal_of(nb)
+                ours = plan.goal_of(nb)
+                differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
+                overdue = t > node.poses[nb][2] + travel[nb] / v + OVERDUE_SLACK
+                if differ or overdue:
+                    legs.append(self.intercept(a, nb, predicted[nb], grid))
+            goal = plan.goal_of(a)
+            legs.append((goal[0], goal[1], -1))
+            routes[a] = legs
+        for a in group:
+            routes.setdefault(a, [(*node.position(a), -1)])  # spare: stays where it is
+        goals = {a: plan.goal_of(a) for a in plan.assignment}
+        return GroupPlan(
+            leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
+        )
+
+    def predicted_information(self, g: list[int], grid: OccupancyGrid) -> OccupancyGrid:
+        """I_i^k: what group g is known to hold, plus what it would see from where it was."""
+        b = self.brain
+        node = b.node
+        key = (b.belief.digest, tuple(g), tuple(node.poses[j] for j in g))
+        hit = self._info_cache.get(key)
+        if hit is not None:
+            return hit
+        held: dict[int, float] = {}
+        for j in g:
+            for o, t in node.held.get(j, {}).items():
+                held[o] = max(held.get(o, -1.0), t)
+        seen = np.zeros(grid.shape, dtype=bool)
+        m = b.mission
+        from protocol.lidar import cast
+
+        for j in g:
+            x, y = node.position(j)
+            ranges = cast(grid, x, y, m.team.lidar_beams, m.team.v_range)
+            (fr, fc), (hr, hc) = seen_cells(grid, x, y, ranges, m.team.v_range)
+            seen[fr, fc] = True
+            seen[hr, hc] = True
+        occ = m.prior.occupied.copy()
+        for (r, c), (t, o, state) in b.belief.stamps.items():
+            if t <= held.get(o, -1.0) or seen[r, c]:
+                occ[r, c] = state
+        info = m.prior.with_occupied(occ)
+        if len(self._info_cache) > 16:
+            self._info_cache.clear()
+        self._info_cache[key] = info
+        return info
+
+    def intercept(self, a: int, nb: int, theirs: ChainPlan, grid: OccupancyGrid) -> Leg:
+        """Earliest point of nb's predicted path that agent a reaches in time, else its end."""
+        b = self.brain
+        node, v = b.node, b.mission.team.speed
+        path = list(theirs.paths.get(nb) or [node.position(nb)])
+        end = path[-1]
+        if node.missed.get(nb, -1.0) > node.poses[nb][2]:
+            return (end[0], end[1], nb)
+        mine = b.cache.field(grid, node.position(a))
+        t_nb, length = node.poses[nb][2], polyline_length(path)
+        steps = max(1, int(math.ceil(length)))
+        for i in range(steps + 1):
+            s = length * i / steps
+            q = point_at(path, s)
+            reach = value_at(mine, grid, q)
+            if math.isfinite(reach) and b.t + reach / v <= t_nb + s / v:
+                return (q[0], q[1], nb)
+        return (end[0], end[1], nb)
+
+    def optimistic(self, grid: OccupancyGrid) -> OccupancyGrid:
+        """The belief with every door the building plan has, and nobody has looked at since
+        the start, open: the best the world could be."""
+        rows, cols = self.brain.node.door_cells()
+        if rows.size == 0:
+            return grid
+        stamps = self.brain.belief.stamps
+        unseen = np.array([(r, c) not in stamps for r, c in zip(rows.tolist(), cols.tolist(), strict=True)])
+        if not unseen.any() or not grid.occupied[rows[unseen], cols[unseen]].any():
+            return grid
+        return grid.with_cells(rows[unseen], cols[unseen], False)
+
+    # -- acting -------------------------------------------------------------------------
+    def follow_legs(self, group: set[int]):
+        b = self.brain
+        grid = b.belief.grid
+        while self.legs:
+            x, y, target = self.legs[0]
+            if target >= 0 and target in group and len(self.legs) > 1:
+                self.legs.pop(0)  # found: the information is handed over by the radio
+                self.leg_follower = None
+                continue
+            key = (x, y, target, b.belief.digest)
+            if self.leg_follower is None or key != self.leg_key:
+                path = plan_path(b.cache.field(grid, (x, y)), grid, b.pose, (x, y))
+                self.leg_follower = PathFollower(path or [b.pose])
+                self.leg_key = key
+            wp = self.leg_follower.waypoint(grid, b.pose, b.mission.team.speed * b.mission.dt)
+            if self.leg_follower.done and distance(b.pose, (x, y)) < 0.5:
+                if len(self.legs) == 1:
+                    return wp, "arrived"
+                if target >= 0 and target not in group:
+                    b.node.missed[target] = b.t  # not where we predicted: say so, replan
+                self.legs.pop(0)
+                self.leg_follower = None
+                continue
+            if self.leg_follower.done:  # blocked short of the point: the belief will change
+                return b.pose, "active"
+            return wp, "active"
+        return b.pose, "arrived"
