@@ -13,6 +13,7 @@ from agent.fields import FieldCache
 from agent.knowledge import NodeState
 from agent.strategies import make_strategy
 from protocol.codec import encode
+from protocol.geometry import distance, supercover
 from protocol.messages import Command, Observation, RxBatch
 from protocol.mission import Mission
 
@@ -27,6 +28,7 @@ class Brain:
         self.pose = tuple(mission.start[me])
         self.sent_pose = self.pose
         self.last_ranges: np.ndarray | None = None
+        self.last_waypoint: tuple[float, float] | None = None
         self.strategy = make_strategy(mission.strategy, self)
 
     @property
@@ -48,9 +50,35 @@ class Brain:
         self.last_ranges = ranges
         if self.strategy.senses:
             self.belief.observe(obs.x, obs.y, ranges, obs.range_max, self.t, self.me)
+            self.feel_bump()
         self.node.hear_all(inbox)
         waypoint, status = self.strategy.decide()
         self.node.set_flag(status if status in ("trapped", "infeasible") else None)
         pkt = self.node.packet(self.k, obs.x, obs.y, self.strategy.plan_to_tell())
+        self.last_waypoint = waypoint
         cmd = Command(k=obs.k, agent=self.me, x=waypoint[0], y=waypoint[1], frames_sent=1, status=status)
         return cmd, [encode(pkt)]
+
+    def feel_bump(self) -> None:
+        """Commanded to move and did not: the cell the move would have entered is occupied,
+        whatever the scan says (a corner the lidar's samples slip past)."""
+        wp = self.last_waypoint
+        if wp is None or distance(self.sent_pose, self.pose) > 1e-4 or distance(self.pose, wp) < 1e-3:
+            return
+        here = self.belief.grid.cell_of(*self.pose)
+        first_t, bumped = None, []
+        for t, row, col in supercover(self.belief.grid, self.pose, wp):
+            if (row, col) == here or (first_t is not None and t > first_t + 1e-9):
+                if first_t is not None:
+                    break
+                continue
+            first_t = t
+            bumped.append((row, col))
+        occ = self.belief.grid.occupied
+        self.belief.merge(
+            [
+                (r, c, True, self.t, self.me)
+                for r, c in bumped
+                if self.belief.grid.in_bounds(r, c) and not occ[r, c]
+            ]
+        )

@@ -31,8 +31,10 @@ class NodeState:
         self.held: dict[int, dict[int, float]] = {i: {} for i in range(-1, n)}
         self.flags: dict[int, str] = {}
         self.missed: dict[int, float] = {}
+        self.heard: set[int] = set()  # agents something was heard of since the start
         self.neighbours: set[int] = set()  # nodes heard directly during the last tick
         self.plans: dict[int, GroupPlan] = {}  # newest plan heard from each leader
+        self.links: dict[int, tuple[float, list[int]]] = {}  # node -> (time, its direct neighbours)
         self.dropped: Counter[str] = Counter()
 
     def set_pose(self, x: float, y: float, t: float) -> None:
@@ -69,7 +71,8 @@ class NodeState:
         for agent, x, y, t in pkt.team:
             if agent == self.me or not 0 <= agent < n:
                 continue
-            if t > self.poses[agent][2]:
+            if t > self.poses[agent][2] or (agent not in self.heard and t >= self.poses[agent][2]):
+                self.heard.add(agent)
                 self.poses[agent] = (x, y, t)
                 if agent in pkt.flags:
                     self.flags[agent] = pkt.flags[agent]
@@ -82,6 +85,9 @@ class NodeState:
             for o, t in vv.items():
                 if t > mine.get(o, -1.0):
                     mine[o] = t
+        for node, (t, nbrs) in pkt.links.items():
+            if node != self.me and -1 <= node < n and t > self.links.get(node, (-1.0, []))[0]:
+                self.links[node] = (t, list(nbrs))
         for agent, t in pkt.missed.items():
             if 0 <= agent < n and t > self.missed.get(agent, -1.0):
                 self.missed[agent] = t
@@ -96,6 +102,7 @@ class NodeState:
     def packet(self, k: int, x: float, y: float, plan: GroupPlan | None = None) -> Packet:
         """This tick's packet: records that any neighbour may lack, and all team knowledge."""
         self.held[self.me] = dict(self.belief.held)
+        self.links[self.me] = (k * self.mission.dt, sorted(self.neighbours))
         horizon: dict[int, float] = {}
         if self.neighbours:
             observers = set(self.belief.held)
@@ -115,12 +122,36 @@ class NodeState:
             held={a: dict(v) for a, v in self.held.items() if v},
             flags=dict(self.flags),
             missed=dict(self.missed),
+            links={a: (t, list(v)) for a, (t, v) in self.links.items()},
             plan=plan,
         )
 
-    def fresh(self, t: float, window: float) -> set[int]:
-        """Agents heard of within `window` seconds: the group this node is in."""
-        return {a for a, (_, _, ta) in self.poses.items() if t - ta <= window + 1e-9}
+    def connected(self, t: float, dt: float) -> set[int]:
+        """The agents this node is connected to now, from the link reports relayed to it.
+
+        Reports travel one hop per tick, so a node d hops away is believed connected when its
+        own report is at most d ticks old: the component found is the current one, give or
+        take the tick the news takes to cross it.
+        """
+        reach = {self.me: 0}
+        frontier = [self.me]
+        depth = 0
+        while frontier:
+            nxt = []
+            for u in frontier:
+                if u == self.me:
+                    nbrs = self.neighbours
+                else:
+                    tu, nbrs = self.links.get(u, (-1.0, []))
+                    if t - tu > (depth + 1) * dt + 1e-9:
+                        continue
+                for v in nbrs:
+                    if v not in reach:
+                        reach[v] = depth + 1
+                        nxt.append(v)
+            frontier = nxt
+            depth += 1
+        return {a for a in reach if a >= 0}
 
     def position(self, agent: int) -> tuple[float, float]:
         x, y, _ = self.poses[agent]

@@ -42,7 +42,17 @@ def trial_world(config: RunConfig) -> WorldMap:
 def mission_of(scenario: Scenario, config: RunConfig) -> Mission:
     w = scenario.world
     doors = tuple(d.rect for d in w.doors)
-    return Mission(w.prior, w.base, w.goal, scenario.agents, config.team, config.dt, config.strategy, doors)
+    return Mission(
+        w.prior,
+        w.base,
+        w.goal,
+        scenario.agents,
+        config.team,
+        config.dt,
+        config.strategy,
+        doors,
+        config.cycle_fix,
+    )
 
 
 def run_trial(

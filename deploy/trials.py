@@ -121,7 +121,9 @@ def truth_plan(scenario: Scenario, config: RunConfig, cache: FieldCache | None =
     """Alg. 1 on the final true map for the team where it starts."""
     agents = dict(enumerate(scenario.agents))
     w = scenario.world
-    return plan_chain(scenario.final_truth, agents, w.base, w.goal, config.team.c_range, cache, door_centres(w))
+    return plan_chain(
+        scenario.final_truth, agents, w.base, w.goal, config.team.c_range, cache, door_centres(w)
+    )
 
 
 def solvable(scenario: Scenario, config: RunConfig) -> bool:

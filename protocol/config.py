@@ -51,6 +51,7 @@ class RunConfig(_Strict):
     goal: tuple[float, float] = (80.0, 80.0)
     team: TeamConfig = TeamConfig()
     trial: TrialConfig = TrialConfig()
+    cycle_fix: bool = True  # Pred: break mutual interceptions (paper, end of Sect. 5)
 
     @property
     def max_ticks(self) -> int:

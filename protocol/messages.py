@@ -133,6 +133,7 @@ class Packet(Message):
     held: dict[int, dict[int, float]] = {}
     flags: dict[int, str] = {}
     missed: dict[int, float] = {}  # agent -> when an interception found it missing (s)
+    links: dict[int, tuple[float, list[int]]] = {}  # node -> (time, nodes it heard directly then)
     plan: GroupPlan | None = None
 
 

@@ -24,6 +24,7 @@ class Mission:
     # where the building plan has doors (x, y, w, h): a door the prior shows closed may have
     # opened, so a team does not give up on a chain before it has looked at them
     doors: tuple[tuple[float, float, float, float], ...] = ()
+    cycle_fix: bool = True  # Pred: break mutual interception (off reproduces the paper's cycles)
 
     @property
     def n_agents(self) -> int:
@@ -47,6 +48,7 @@ class Mission:
                 "dt": self.dt,
                 "strategy": self.strategy,
                 "doors": [list(d) for d in self.doors],
+                "cycle_fix": self.cycle_fix,
             },
             use_bin_type=True,
         )
@@ -66,4 +68,5 @@ class Mission:
             dt=d["dt"],
             strategy=d["strategy"],
             doors=tuple(tuple(float(v) for v in r) for r in d.get("doors", ())),
+            cycle_fix=bool(d.get("cycle_fix", True)),
         )

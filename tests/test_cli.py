@@ -72,7 +72,6 @@ def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
         (["run", "--inproc", "--map", "no-such-map"], "no-such-map"),
         (["run", "--inproc", "--agents", "0"], "--agents"),
         (["run", "--inproc", "--seed", "-1"], "seed"),
-        (["run", "--inproc", "--strategy", "search"], "not built yet"),
         (["plot", "--run", "/nonexistent/run"], "not a run directory"),
         (["run", "--inproc", "--base", "0.2", "0.2"], "base"),
     ],

@@ -108,7 +108,13 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
 _PLAN = GroupPlan(
-    leader=0, k=3, digest="d", ok=True, routes={0: [(1.0, 2.0, 3), (3.0, 4.0, -1)]}, goals={0: (3.0, 4.0)}, order=[0]
+    leader=0,
+    k=3,
+    digest="d",
+    ok=True,
+    routes={0: [(1.0, 2.0, 3), (3.0, 4.0, -1)]},
+    goals={0: (3.0, 4.0)},
+    order=[0],
 )
 
 # one hand-written valid instance of every type (every optional field set)

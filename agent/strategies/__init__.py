@@ -12,8 +12,9 @@ if TYPE_CHECKING:
 def make_strategy(name: str, brain: Brain) -> Strategy:
     from agent.strategies.full import FullStrategy
     from agent.strategies.pred import PredStrategy
+    from agent.strategies.search import SearchStrategy
 
-    table = {"full": FullStrategy, "pred": PredStrategy}
+    table = {"full": FullStrategy, "search": SearchStrategy, "pred": PredStrategy}
     if name not in table:
         raise NotImplementedError(f"strategy {name!r} is not built yet (built: {', '.join(table)})")
     return table[name](brain)

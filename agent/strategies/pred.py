@@ -34,7 +34,7 @@ from agent.paths import plan_path, point_at
 from agent.strategies.base import Strategy
 from agent.trapped import TrappedRoutine
 from protocol.comms import comm_graph, components
-from protocol.geometry import distance, polyline_length
+from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 from protocol.lidar import seen_cells
 from protocol.messages import GroupPlan
@@ -57,29 +57,32 @@ class PredStrategy(Strategy):
         self.leg_key: tuple | None = None
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
+        # the paper's cycle fix (end of Sect. 5): of two groups, only the one whose leader has
+        # the larger id intercepts; the other keeps its chain and is come to
+        self.cycle_fix = brain.mission.cycle_fix
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
         b = self.brain
-        window = (b.mission.n_agents + 1) * b.mission.dt
-        return b.node.fresh(b.t, window) | {b.me}
+        return b.node.connected(b.t, b.mission.dt) | {b.me}
 
     def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
+        """Trapped, or looked for at the end of its predicted path and not found there: no
+        more interceptions of it until there is news of it."""
         node = self.brain.node
         if j in group:
             return False
         if node.flags.get(j) == "trapped":
             return True
-        missed = node.missed.get(j, -1.0)
-        return missed > node.poses[j][2] + travel + OVERDUE_SLACK
+        return node.missed.get(j, -1.0) > node.poses[j][2] + travel / self.brain.mission.team.speed
 
     # -- decide -------------------------------------------------------------------------
     def decide(self):
         b = self.brain
         group = self.group()
         leader = min(group)
-        plan = None
-        if leader != b.me:
+        plan = self.team_plan()
+        if plan is None and leader != b.me:
             heard = b.node.plans.get(leader)
             if heard is not None and b.me in heard.routes and b.k - heard.k <= 2 * REPLAN_EVERY:
                 plan = heard
@@ -97,6 +100,32 @@ class PredStrategy(Strategy):
             if not plan.ok:
                 return b.pose, "infeasible"
         return self.follow_legs(group)
+
+    def team_plan(self) -> GroupPlan | None:
+        """A plan made with the whole team together holds while nothing new is known: a link
+        that breaks on the way to the chain is no reason to start predicting again."""
+        b = self.brain
+        n = b.mission.n_agents
+        # of the whole-team plans this agent has heard, the newest that still stands: the
+        # members of a team that split follow one plan, not each its own
+        candidates = [self.following, *b.node.plans.values()]
+        whole = [p for p in candidates if p is not None and p.ok and len(p.routes) >= n]
+        for plan in sorted(whole, key=lambda p: (p.k, p.leader), reverse=True):
+            if self.chain_holds(plan):
+                return plan
+        return None
+
+    def chain_holds(self, plan: GroupPlan) -> bool:
+        """Whether the plan's chain still stands on what this agent now believes."""
+        b = self.brain
+        grid = b.belief.grid
+        hops = [b.mission.base] + [plan.goals[a] for a in plan.order if a in plan.goals]
+        if not all(grid.is_free(*p) for p in hops[1:]):
+            return False
+        c = b.mission.team.c_range
+        return all(
+            distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in zip(hops, hops[1:], strict=False)
+        )
 
     def plan_to_tell(self) -> GroupPlan | None:
         return self.following
@@ -134,18 +163,19 @@ class PredStrategy(Strategy):
         where: dict[int, tuple[float, float]] = {}
         travel: dict[int, float] = {}
         last = {j: node.position(j) for j in others}
+        leader_of: dict[int, int] = {}
         for g in components(comm_graph(grid, last, m.team.c_range)) if last else []:
             info = self.predicted_information(g, grid)
             everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
             plan = plan_chain(info, everyone, m.base, m.goal, m.team.c_range, b.cache, m.door_centres)
             for j in g:
+                leader_of[j] = min(g)
                 predicted[j] = plan
                 path = list(plan.paths.get(j) or [last[j]])
                 travel[j] = polyline_length(path)
                 elapsed = t - node.poses[j][2]
                 missed_on_way = node.missed.get(j, -1.0) > node.poses[j][2]
                 where[j] = path[-1] if missed_on_way else point_at(path, v * elapsed)
-        others = [j for j in others if not self.lost(j, group, travel.get(j, 0.0))]
         positions = {a: node.position(a) for a in sorted(group)}
         positions.update({j: where[j] for j in others})
         plan = plan_chain(grid, positions, m.base, m.goal, m.team.c_range, b.cache, m.door_centres)
@@ -165,8 +195,10 @@ class PredStrategy(Strategy):
                 continue
             legs: list[Leg] = []
             for nb in (order[idx - 1] if idx > 0 else None, order[idx + 1] if idx + 1 < len(order) else None):
-                if nb is None or nb in group or nb not in predicted:
+                if nb is None or nb in group or nb not in predicted or self.lost(nb, group, travel[nb]):
                     continue
+                if self.cycle_fix and leader_of[nb] < min(group):
+                    continue  # that group's chain is fixed: it is ours to come to it, not it to us
                 theirs = predicted[nb].goal_of(nb)
                 ours = plan.goal_of(nb)
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
@@ -263,10 +295,10 @@ class PredStrategy(Strategy):
                 self.leg_key = key
             wp = self.leg_follower.waypoint(grid, b.pose, b.mission.team.speed * b.mission.dt)
             if self.leg_follower.done and distance(b.pose, (x, y)) < 0.5:
-                if len(self.legs) == 1:
-                    return wp, "arrived"
                 if target >= 0 and target not in group:
                     b.node.missed[target] = b.t  # not where we predicted: say so, replan
+                if len(self.legs) == 1:
+                    return wp, ("arrived" if target < 0 else "active")
                 self.legs.pop(0)
                 self.leg_follower = None
                 continue

@@ -1,0 +1,95 @@
+"""Search: the paper's baseline (Sect. 5.2). The group closest to the base that is not
+trapped searches; every other group waits where it is. The searchers move as one pack
+toward the nearest missing agent's last known position (the member nearest to it leads,
+the others take the same way, so they stay within range of each other); whoever they meet
+joins them, and the next target is chosen by proximity again. An agent not found where it
+was last known is dropped from the search. Once nobody is missing, the chain comes from
+Alg. 1 as in every other strategy; the trapped routine is Pred's.
+"""
+
+from __future__ import annotations
+
+import math
+
+from agent.chain import plan_chain
+from agent.fields import value_at
+from agent.strategies.pred import PredStrategy
+from protocol.comms import comm_graph, components
+from protocol.messages import GroupPlan
+
+PATIENCE = 30.0  # s a group waits to be found before it goes searching itself
+
+
+class SearchStrategy(PredStrategy):
+    def __init__(self, brain) -> None:
+        super().__init__(brain)
+        self._waiting: tuple[frozenset, float] | None = None
+        self.reunited = False  # once everybody was found, the team only forms its chain
+
+    def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
+        node = self.brain.node
+        if j in group:
+            return False
+        return node.flags.get(j) == "trapped" or node.missed.get(j, -1.0) > node.poses[j][2]
+
+    def chain_for_all(self, group: set[int]) -> GroupPlan:
+        """Alg. 1 with every agent where it was last known: no predictions, no interception."""
+        b = self.brain
+        m, node = b.mission, b.node
+        everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
+        plan = self.chain_plan(everyone)
+        if not plan.ok:
+            optimistic = self.optimistic(b.belief.grid)
+            if optimistic is not b.belief.grid:
+                plan = plan_chain(
+                    optimistic, everyone, m.base, m.goal, m.team.c_range, b.cache, m.door_centres
+                )
+        if not plan.ok:
+            return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
+        routes = {
+            a: [(*plan.goal_of(a), -1)] if a in plan.assignment else [(*node.position(a), -1)] for a in group
+        }
+        goals = {a: plan.goal_of(a) for a in plan.assignment}
+        return GroupPlan(
+            leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=plan.order
+        )
+
+    def compute(self, group: set[int]) -> GroupPlan:
+        b = self.brain
+        m, node = b.mission, b.node
+        grid = b.belief.grid
+        search_grid = self.optimistic(grid)
+        missing = [j for j in range(m.n_agents) if j not in group and not self.lost(j, group)]
+        self.reunited = self.reunited or not missing
+        if self.reunited:
+            return self.chain_for_all(group)
+        base_field = b.cache.field(search_grid, m.base)
+        reachable = [j for j in missing if math.isfinite(value_at(base_field, search_grid, node.position(j)))]
+        if not reachable:
+            return self.chain_for_all(group)  # nobody left to find: form the chain
+        mine = min(value_at(base_field, search_grid, node.position(a)) for a in group)
+        last = {j: node.position(j) for j in missing}
+        members = frozenset(group)
+        if self._waiting is None or self._waiting[0] != members:
+            self._waiting = (members, b.t)
+        patient = b.t - self._waiting[1] < PATIENCE  # what we know of the others may be stale
+        for g in components(comm_graph(grid, last, m.team.c_range)):
+            theirs = min(value_at(base_field, search_grid, last[j]) for j in g)
+            if patient and (theirs, min(g)) < (mine, min(group)):
+                # another group is closer to the base: it searches, we wait for it
+                routes = {a: [(*node.position(a), -1)] for a in group}
+                return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
+        # we search: the nearest missing agent, by the distance from the nearest member
+        best = None
+        for a in sorted(group):
+            field = b.cache.field(search_grid, node.position(a))
+            for j in reachable:
+                d = value_at(field, search_grid, node.position(j))
+                if math.isfinite(d) and (best is None or d < best[0]):
+                    best = (d, j)
+        if best is None:
+            return self.chain_for_all(group)
+        target = best[1]
+        tx, ty = node.position(target)
+        routes = {a: [(tx, ty, target)] for a in group}
+        return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
