@@ -1,5 +1,5 @@
-"""The trapped routine (paper Sect. 4.2): an agent that can reach neither the base, nor the
-goal, nor any teammate follows the boundary of the region it can reach, touring viewpoints
+"""The trapped routine (paper Sect. 4.2): an agent that can reach neither the base nor any
+teammate (so it cannot be part of any chain, wherever the goal is) follows the boundary of the region it can reach, touring viewpoints
 until every boundary cell has been seen, looking for an access its belief does not show.
 When the tour is complete and nothing opened, it is trapped for good and says so.
 """
@@ -41,7 +41,7 @@ class TrappedRoutine:
             self._region = np.isfinite(self._field)
             self._key = key
         m, node = b.mission, b.node
-        targets = [m.base, m.goal] + [
+        targets = [m.base] + [
             node.position(a) for a in range(m.n_agents) if a != b.me and node.flags.get(a) != "trapped"
         ]
         return not any(math.isfinite(value_at(self._field, grid, p)) for p in targets)

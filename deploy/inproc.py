@@ -32,6 +32,8 @@ class Trace:
     """What a run leaves for plots: positions per tick, the final chain."""
 
     positions: list[list[tuple[float, float]]] = field(default_factory=list)
+    status: dict[int, str] = field(default_factory=dict)  # each agent's last reported status
+    intercepts: int = 0  # interception legs planned (Pred), counted over every agent and tick
 
 
 def trial_world(config: RunConfig) -> WorldMap:
@@ -80,6 +82,8 @@ def run_trial(
             obs = decode(encode(observations[i]), Observation)
             rx = decode(encode(RxBatch(k=tick.k, agent=i, frames=inboxes[i])), RxBatch)
             cmd, out = brain.step(obs, rx)
+            if trace is not None:
+                trace.intercepts += sum(1 for leg in getattr(brain.strategy, "legs", ()) if leg[2] >= 0)
             commands[i] = decode(encode(cmd), Command)
             frames += [Frame(src=i, seq=s, k=tick.k, payload=p) for s, p in enumerate(out)]
         base_out = base.step(tick.k, RxBatch(k=tick.k, agent=BASE, frames=inboxes[BASE]))
@@ -91,6 +95,7 @@ def run_trial(
         inboxes = deliver(frames, positions, world.truth, config.team.c_range, ideal=ideal)
     if trace is not None:
         trace.positions.append([world.positions[i] for i in sorted(world.positions)])
+        trace.status = dict(world.status)
     return world.result(config.seed, config.strategy, solvable(scenario, config), time.perf_counter() - start)
 
 

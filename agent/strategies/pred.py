@@ -58,7 +58,7 @@ class PredStrategy(Strategy):
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
         # the paper's cycle fix (end of Sect. 5): of two groups, only the one whose leader has
-        # the larger id intercepts; the other keeps its chain and is come to
+        # the smaller id intercepts; the other keeps its chain and is come to
         self.cycle_fix = brain.mission.cycle_fix
 
     # -- the group ----------------------------------------------------------------------
@@ -198,7 +198,7 @@ class PredStrategy(Strategy):
                 if nb is None or nb in group or nb not in predicted or self.lost(nb, group, travel[nb]):
                     continue
                 if self.cycle_fix and leader_of[nb] < min(group):
-                    continue  # that group's chain is fixed: it is ours to come to it, not it to us
+                    continue  # that group intercepts us: our chain stays fixed for it to come to
                 theirs = predicted[nb].goal_of(nb)
                 ours = plan.goal_of(nb)
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
