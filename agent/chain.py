@@ -157,6 +157,30 @@ def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
     return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
 
 
+def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache):
+    """Chain path and relay goals: they depend on the map, not on where the agents are, so
+    they are computed once per map and kept beside its fields."""
+    key = ("chain", g.digest, tuple(base), tuple(goal), c_range, n_agents, tuple(vias))
+    hit = cache.extra.get(key)
+    if hit is not None:
+        return hit
+    path = plan_path(goal_field, g, base, goal) if g.is_free(*base) else None
+    if path is None:
+        out = ((), NO_PATH)
+    else:
+        chain = tuple(path)
+        goals = relay_goals(g, list(chain), c_range, limit=n_agents)
+        if goals == NOT_ENOUGH_AGENTS and vias:
+            found = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache)
+            if found is not None:
+                chain, goals = found
+        out = (chain, goals if isinstance(goals, str) else tuple(goals))
+    if len(cache.extra) > 64:
+        cache.extra.clear()
+    cache.extra[key] = out
+    return out
+
+
 def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache):
     base_field = cache.field(grid, base)
     through = []
@@ -195,15 +219,7 @@ def plan_chain(
     cache = cache or FieldCache()
     g = grid
     goal_field = cache.field(g, goal)
-    chain = plan_path(goal_field, g, base, goal) if g.is_free(*base) else None
-    if chain is None:
-        return ChainPlan(False, NO_PATH)
-    chain = tuple(chain)
-    goals = relay_goals(g, list(chain), c_range, limit=len(agents))
-    if goals == NOT_ENOUGH_AGENTS and vias:
-        found = _chain_via(g, base, goal, c_range, len(agents), vias, goal_field, cache)
-        if found is not None:
-            chain, goals = found
+    chain, goals = _chain_goals(g, base, goal, c_range, len(agents), vias, goal_field, cache)
     if isinstance(goals, str):
         return ChainPlan(False, goals, chain_path=chain)
     ids = sorted(agents)
@@ -212,11 +228,27 @@ def plan_chain(
     pairs = assign(cost)
     if pairs is None:
         return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
-    assignment, paths = {}, {}
-    for r, j in pairs:
-        a = ids[r]
-        p = plan_path(fields[j], g, agents[a], goals[j])
-        if p is None:  # cannot happen with a finite cost; kept as a guard, not a silent success
-            return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
-        assignment[a], paths[a] = j, tuple(p)
+    assignment = {ids[r]: j for r, j in pairs}
+    paths = LazyPaths(g, {a: (agents[a], goals[j], fields[j]) for a, j in assignment.items()})
     return ChainPlan(True, None, chain, tuple(goals), assignment, paths)
+
+
+class LazyPaths(Mapping):
+    """Agents' paths, descended only when asked for: a planner that predicts other groups'
+    plans needs few of them, and a path costs more than the assignment it follows from."""
+
+    def __init__(self, grid: OccupancyGrid, legs: dict[int, tuple[Point, Point, np.ndarray]]) -> None:
+        self._grid, self._legs, self._done = grid, legs, {}
+
+    def __getitem__(self, agent: int) -> tuple[Point, ...]:
+        if agent not in self._done:
+            start, goal, field_ = self._legs[agent]  # KeyError for an agent without a goal
+            # a finite cost (the assignment checked it) guarantees a path
+            self._done[agent] = tuple(plan_path(field_, self._grid, start, goal) or (start, goal))
+        return self._done[agent]
+
+    def __iter__(self):
+        return iter(self._legs)
+
+    def __len__(self) -> int:
+        return len(self._legs)

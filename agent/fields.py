@@ -73,6 +73,7 @@ class FieldCache:
         self.capacity = capacity
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self.computed = 0
+        self.extra: dict[tuple, object] = {}  # other per-map results planners keep beside the fields
 
     def field(self, grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarray:
         key = (grid.digest, float(source[0]), float(source[1]))
