@@ -1,6 +1,7 @@
 """The trapped routine (paper Sect. 4.2): an agent that can reach neither the base nor any
-teammate (so it cannot be part of any chain, wherever the goal is) follows the boundary of the region it can reach, touring viewpoints
-until every boundary cell has been seen, looking for an access its belief does not show.
+teammate (so it cannot be part of any chain, wherever the goal is) follows the boundary
+of the region it can reach, touring viewpoints until every boundary cell has been seen,
+looking for an access its belief does not show.
 When the tour is complete and nothing opened, it is trapped for good and says so.
 """
 

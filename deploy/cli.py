@@ -29,6 +29,7 @@ def _config(args) -> RunConfig:
         base=base,
         goal=goal,
         team=team,
+        cycle_fix=not getattr(args, "no_cycle_fix", False),
     )
 
 
@@ -38,6 +39,11 @@ def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agents", type=int, default=None, help="team size (default 7)")
     p.add_argument("--base", type=float, nargs=2, metavar=("X", "Y"), help="base station (m)")
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="team goal (m)")
+    p.add_argument(
+        "--no-cycle-fix",
+        action="store_true",
+        help="pred: let two groups intercept each other forever, as in the paper",
+    )
 
 
 def cmd_run(args) -> int:
@@ -112,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run one trial and print its result")
     _add_trial_args(p)
     p.add_argument(
-        "--strategy", choices=STRATEGIES, default="full", help="(default full; pred and search come next)"
+        "--strategy", choices=STRATEGIES, default="pred", help="full, search or pred (default pred)"
     )
     p.add_argument("--inproc", action="store_true", help="run the in-process reference runner")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
@@ -129,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="draw a trial like the paper's Fig. 3")
     _add_trial_args(p)
     p.add_argument(
-        "--strategy", choices=STRATEGIES, default="full", help="(default full; pred and search come next)"
+        "--strategy", choices=STRATEGIES, default="pred", help="full, search or pred (default pred)"
     )
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
     p.add_argument("--out", metavar="FILE.png")

@@ -96,11 +96,31 @@ def test_a_robot_shut_in_a_room_tours_it_and_reports_itself_trapped(strategy):
 
 def test_team_knowledge_merges_the_same_whatever_the_order():
     occ = boxed(20, 20)
-    mission = Mission(OccupancyGrid(occ, 0.5), (2, 2), (8, 8), ((2, 2), (3, 3), (4, 4)), TeamConfig(n_agents=3), 0.2, "pred")
+    mission = Mission(
+        OccupancyGrid(occ, 0.5), (2, 2), (8, 8), ((2, 2), (3, 3), (4, 4)), TeamConfig(n_agents=3), 0.2, "pred"
+    )
     pkts = [
-        Packet(src=1, k=3, x=3, y=3, records=[(5, 5, True, 0.4, 1)], team=[(1, 3.0, 3.0, 0.6)], held={1: {1: 0.4}}),
-        Packet(src=2, k=4, x=4, y=4, records=[(5, 5, False, 0.8, 2)], team=[(1, 3.5, 3.0, 0.8)], missed={1: 0.2}),
-        Packet(src=2, k=5, x=4.5, y=4, records=[(6, 6, True, 1.0, 2)], team=[(2, 4.5, 4.0, 1.0)], held={2: {2: 1.0}}),
+        Packet(
+            src=1,
+            k=3,
+            x=3,
+            y=3,
+            records=[(5, 5, True, 0.4, 1)],
+            team=[(1, 3.0, 3.0, 0.6)],
+            held={1: {1: 0.4}},
+        ),
+        Packet(
+            src=2, k=4, x=4, y=4, records=[(5, 5, False, 0.8, 2)], team=[(1, 3.5, 3.0, 0.8)], missed={1: 0.2}
+        ),
+        Packet(
+            src=2,
+            k=5,
+            x=4.5,
+            y=4,
+            records=[(6, 6, True, 1.0, 2)],
+            team=[(2, 4.5, 4.0, 1.0)],
+            held={2: {2: 1.0}},
+        ),
     ]
     states = []
     for order in ([0, 1, 2], [2, 1, 0], [1, 2, 0, 1]):

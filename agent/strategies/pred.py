@@ -41,6 +41,8 @@ from protocol.messages import GroupPlan
 
 GOAL_MATCH = 1.0  # goals closer than this (m) are the same goal
 OVERDUE_SLACK = 10.0  # s after its predicted arrival an expected agent is looked for
+EARLY_INTERCEPT = True  # meet a target on its way (paper); False: where its path ends
+STALL = 15.0  # s at a goal with the chain's neighbours missing before the plan is given up
 REPLAN_EVERY = 25  # ticks: predictions move with time even when information does not
 Leg = tuple[float, float, int]
 
@@ -60,6 +62,9 @@ class PredStrategy(Strategy):
         # the paper's cycle fix (end of Sect. 5): of two groups, only the one whose leader has
         # the smaller id intercepts; the other keeps its chain and is come to
         self.cycle_fix = brain.mission.cycle_fix
+        self.early_intercept = EARLY_INTERCEPT
+        self.abandoned: set[tuple[int, int]] = set()  # whole-team plans given up as stalled
+        self._stalled_since: float | None = None
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
@@ -99,7 +104,29 @@ class PredStrategy(Strategy):
                 return wp, "active"
             if not plan.ok:
                 return b.pose, "infeasible"
-        return self.follow_legs(group)
+        wp, status = self.follow_legs(group)
+        self.watch_for_stall(plan, group, status)
+        return wp, status
+
+    def watch_for_stall(self, plan: GroupPlan, group: set[int], status: str) -> None:
+        """At my goal of a whole-team plan, and my neighbours in its chain are not with me:
+        after a while the plan is given up, and prediction (with interception) takes over."""
+        b = self.brain
+        order = list(plan.order)
+        whole = len(plan.routes) >= b.mission.n_agents
+        if not whole or status != "arrived" or b.me not in order:
+            self._stalled_since = None
+            return
+        i = order.index(b.me)
+        neighbours = [order[j] for j in (i - 1, i + 1) if 0 <= j < len(order)]
+        if all(n in group for n in neighbours):
+            self._stalled_since = None
+            return
+        if self._stalled_since is None:
+            self._stalled_since = b.t
+        elif b.t - self._stalled_since > STALL:
+            self.abandoned.add((plan.leader, plan.k))
+            self._stalled_since = None
 
     def team_plan(self) -> GroupPlan | None:
         """A plan made with the whole team together holds while nothing new is known: a link
@@ -109,7 +136,11 @@ class PredStrategy(Strategy):
         # of the whole-team plans this agent has heard, the newest that still stands: the
         # members of a team that split follow one plan, not each its own
         candidates = [self.following, *b.node.plans.values()]
-        whole = [p for p in candidates if p is not None and p.ok and len(p.routes) >= n]
+        whole = [
+            p
+            for p in candidates
+            if p is not None and p.ok and len(p.routes) >= n and (p.leader, p.k) not in self.abandoned
+        ]
         for plan in sorted(whole, key=lambda p: (p.k, p.leader), reverse=True):
             if self.chain_holds(plan):
                 return plan
@@ -254,6 +285,8 @@ class PredStrategy(Strategy):
         path = list(theirs.paths.get(nb) or [node.position(nb)])
         end = path[-1]
         if node.missed.get(nb, -1.0) > node.poses[nb][2]:
+            return (end[0], end[1], nb)
+        if not self.early_intercept:
             return (end[0], end[1], nb)
         mine = b.cache.field(grid, node.position(a))
         t_nb, length = node.poses[nb][2], polyline_length(path)
