@@ -20,6 +20,14 @@ from deploy.trials import generate
 from protocol.config import RunConfig
 
 
+def full_plan(grid, agents, w, c, cache):
+    """Alg. 1 including line 4 (every assigned agent's path): paths are lazy otherwise."""
+    plan = plan_chain(grid, agents, w.base, w.goal, c, cache)
+    for a in plan.assignment:
+        plan.paths[a]
+    return plan
+
+
 def median_ms(fn, repeats: int) -> tuple[float, float]:
     times = []
     for _ in range(repeats):
@@ -46,10 +54,10 @@ def main() -> None:
     c = config.team.c_range
 
     field_ms = median_ms(lambda: distance_field(grid, w.goal), args.repeats)
-    cold_ms = median_ms(lambda: plan_chain(grid, agents, w.base, w.goal, c, FieldCache()), args.repeats)
+    cold_ms = median_ms(lambda: full_plan(grid, agents, w, c, FieldCache()), args.repeats)
     cache = FieldCache()
     plan_chain(grid, agents, w.base, w.goal, c, cache)
-    warm_ms = median_ms(lambda: plan_chain(grid, moved, w.base, w.goal, c, cache), args.repeats)
+    warm_ms = median_ms(lambda: full_plan(grid, moved, w, c, cache), args.repeats)
     plan = plan_chain(grid, agents, w.base, w.goal, c, FieldCache())
     print(
         f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}"
