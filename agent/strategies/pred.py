@@ -228,12 +228,13 @@ class PredStrategy(Strategy):
             for nb in (order[idx - 1] if idx > 0 else None, order[idx + 1] if idx + 1 < len(order) else None):
                 if nb is None or nb in group or nb not in predicted or self.lost(nb, group, travel[nb]):
                     continue
-                if self.cycle_fix and leader_of[nb] < min(group):
+                due = node.poses[nb][2] + travel[nb] / v  # when it should have been in place
+                if self.cycle_fix and leader_of[nb] < min(group) and t <= due + 3 * OVERDUE_SLACK:
                     continue  # that group intercepts us: our chain stays fixed for it to come to
                 theirs = predicted[nb].goal_of(nb)
                 ours = plan.goal_of(nb)
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
-                overdue = t > node.poses[nb][2] + travel[nb] / v + OVERDUE_SLACK
+                overdue = t > due + OVERDUE_SLACK
                 if differ or overdue:
                     legs.append(self.intercept(a, nb, predicted[nb], grid))
             goal = plan.goal_of(a)
