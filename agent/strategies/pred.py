@@ -217,6 +217,9 @@ class PredStrategy(Strategy):
                     optimistic, positions, m.base, m.goal, m.team.c_range, b.cache, m.door_centres
                 )
         if not plan.ok:
+            seek = self.seek_unaccounted(group, grid)
+            if seek is not None:
+                return seek
             return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
         # Alg. 3: interceptions along the chain order, for the members of my group
         order = plan.order
@@ -246,6 +249,26 @@ class PredStrategy(Strategy):
         return GroupPlan(
             leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
         )
+
+    def seek_unaccounted(self, group: set[int], grid: OccupancyGrid) -> GroupPlan | None:
+        """No chain on what we know; before concluding so, find the agents whose news we
+        lack (neither with us, nor known trapped, infeasible or lost): they may know more."""
+        b = self.brain
+        node = b.node
+        opt = self.optimistic(grid)
+        here = b.cache.field(opt, b.pose)
+        best = None
+        for j in range(b.mission.n_agents):
+            if j in group or node.flags.get(j) in ("trapped", "infeasible") or self.lost(j, group):
+                continue
+            d = value_at(here, opt, node.position(j))
+            if math.isfinite(d) and (best is None or d < best[0]):
+                best = (d, j)
+        if best is None:
+            return None
+        x, y = node.position(best[1])
+        routes = {a: [(x, y, best[1])] for a in group}
+        return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
 
     def predicted_information(self, g: list[int], grid: OccupancyGrid) -> OccupancyGrid:
         """I_i^k: what group g is known to hold, plus what it would see from where it was."""
