@@ -36,7 +36,7 @@ from agent.trapped import TrappedRoutine
 from protocol.comms import comm_graph, components
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
-from protocol.lidar import seen_cells
+from protocol.lidar import cast, seen_cells
 from protocol.messages import GroupPlan
 
 GOAL_MATCH = 1.0  # goals closer than this (m) are the same goal
@@ -284,8 +284,6 @@ class PredStrategy(Strategy):
                 held[o] = max(held.get(o, -1.0), t)
         seen = np.zeros(grid.shape, dtype=bool)
         m = b.mission
-        from protocol.lidar import cast
-
         for j in g:
             x, y = node.position(j)
             ranges = cast(grid, x, y, m.team.lidar_beams, m.team.v_range)
