@@ -20,9 +20,10 @@ class Strategy:
         self.plan: ChainPlan | None = None
         self.follower = PathFollower()
 
-    def chain_plan(self, positions) -> ChainPlan:
+    def chain_plan(self, positions, grid=None) -> ChainPlan:
+        """Alg. 1 for the mission, on the belief unless another map is given."""
         m = self.brain.mission
-        grid = self.brain.belief.grid
+        grid = self.brain.belief.grid if grid is None else grid
         return plan_chain(grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres)
 
     def follow(self, plan: ChainPlan) -> None:

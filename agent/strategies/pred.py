@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from agent.chain import ChainPlan, plan_chain
+from agent.chain import ChainPlan
 from agent.fields import value_at
 from agent.motion import PathFollower
 from agent.paths import plan_path, point_at
@@ -198,7 +198,7 @@ class PredStrategy(Strategy):
         for g in components(comm_graph(grid, last, m.team.c_range)) if last else []:
             info = self.predicted_information(g, grid)
             everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
-            plan = plan_chain(info, everyone, m.base, m.goal, m.team.c_range, b.cache, m.door_centres)
+            plan = self.chain_plan(everyone, info)
             for j in g:
                 leader_of[j] = min(g)
                 predicted[j] = plan
@@ -209,13 +209,7 @@ class PredStrategy(Strategy):
                 where[j] = path[-1] if missed_on_way else point_at(path, v * elapsed)
         positions = {a: node.position(a) for a in sorted(group)}
         positions.update({j: where[j] for j in others})
-        plan = plan_chain(grid, positions, m.base, m.goal, m.team.c_range, b.cache, m.door_centres)
-        if not plan.ok:
-            optimistic = self.optimistic(grid)
-            if optimistic is not grid:
-                plan = plan_chain(
-                    optimistic, positions, m.base, m.goal, m.team.c_range, b.cache, m.door_centres
-                )
+        plan = self.chain_or_optimistic(positions)
         if not plan.ok:
             seek = self.seek_unaccounted(group, grid)
             if seek is not None:
@@ -249,6 +243,16 @@ class PredStrategy(Strategy):
         return GroupPlan(
             leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
         )
+
+    def chain_or_optimistic(self, positions) -> ChainPlan:
+        """Alg. 1 on the belief; where that finds no chain, on the optimistic belief."""
+        plan = self.chain_plan(positions)
+        if not plan.ok:
+            grid = self.brain.belief.grid
+            optimistic = self.optimistic(grid)
+            if optimistic is not grid:
+                plan = self.chain_plan(positions, optimistic)
+        return plan
 
     def seek_unaccounted(self, group: set[int], grid: OccupancyGrid) -> GroupPlan | None:
         """No chain on what we know; before concluding so, find the agents whose news we

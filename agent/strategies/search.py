@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 
-from agent.chain import plan_chain
 from agent.fields import value_at
 from agent.strategies.pred import PredStrategy
 from protocol.comms import comm_graph, components
@@ -37,13 +36,7 @@ class SearchStrategy(PredStrategy):
         b = self.brain
         m, node = b.mission, b.node
         everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
-        plan = self.chain_plan(everyone)
-        if not plan.ok:
-            optimistic = self.optimistic(b.belief.grid)
-            if optimistic is not b.belief.grid:
-                plan = plan_chain(
-                    optimistic, everyone, m.base, m.goal, m.team.c_range, b.cache, m.door_centres
-                )
+        plan = self.chain_or_optimistic(everyone)
         if not plan.ok:
             return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
         routes = {
