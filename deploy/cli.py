@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from protocol.config import STRATEGIES, RunConfig, TeamConfig
+from protocol.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
 _OPTIONS = {"n_agents": "--agents", "seed": "--seed", "strategy": "--strategy", "map": "--map"}
@@ -47,24 +48,38 @@ def _add_trial_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_run(args) -> int:
-    from deploy.inproc import Trace, run_trial
+    from deploy.inproc import Trace
     from deploy.progress import tick_progress
 
     config = _config(args)
-    if not args.inproc:
-        print(
-            "relink: note: the distributed launcher is not built yet; running the in-process reference",
-            file=sys.stderr,
-        )
     trace = Trace() if args.out else None
     with tick_progress(enabled=not args.json, total=config.max_ticks, label=f"seed {config.seed}") as prog:
-        result = run_trial(config, progress=prog, trace=trace)
+        if args.inproc:
+            from deploy.inproc import run_trial
+
+            result = run_trial(config, progress=prog, trace=trace)
+        else:
+            from deploy.launcher import LaunchError, LaunchOptions, launch
+
+            options = LaunchOptions(
+                listen=args.listen,
+                out=Path(args.out) / "logs" if args.out else None,
+                timeline=_timeline(args.faults),
+                loss=args.loss,
+                latency=args.latency,
+                bandwidth=args.bandwidth,
+                realtime=args.realtime,
+            )
+            try:
+                result = launch(config, options, progress=prog, trace=trace)
+            except LaunchError as exc:
+                raise UserError(str(exc)) from None
     if args.out:
         from deploy.report import write_run
 
         write_run(Path(args.out), config, result, trace)
     if args.json:
-        print(json.dumps(result.model_dump(), sort_keys=False))
+        print(json.dumps(result.as_json(), sort_keys=False))
     else:
         from deploy.report import summary_text
 
@@ -72,6 +87,96 @@ def cmd_run(args) -> int:
         if args.out:
             print(f"wrote {args.out}/result.json, trace.npz, scenario.relink, trial.png")
     return 0
+
+
+def _timeline(path: str | None):
+    if not path:
+        return ()
+    from deploy.faults import load_timeline
+
+    return load_timeline(path)
+
+
+def _processes_log() -> None:
+    import logging
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
+
+
+def _connect(args) -> tuple[str, ...]:
+    return tuple(args.connect or [DEFAULT_ENDPOINT])
+
+
+def cmd_router(args) -> int:
+    from deploy.router import run_router
+
+    return run_router(args.listen)
+
+
+def cmd_world(args) -> int:
+    from world_sim.node import WorldNode, WorldOptions
+    from world_sim.scenario import Scenario
+
+    _processes_log()
+    if args.config:
+        config = RunConfig.model_validate_json(Path(args.config).read_text())
+    else:
+        config = _config(args)
+    if args.scenario:
+        scenario = Scenario.load(args.scenario)
+    else:
+        from deploy.inproc import trial_world
+        from deploy.trials import generate
+
+        scenario = generate(trial_world(config), config)
+    options = WorldOptions(
+        run=args.run,
+        connect=_connect(args),
+        deadline_s=args.deadline,
+        startup_s=args.startup,
+        realtime=args.realtime,
+    )
+    result = WorldNode(scenario, config, options).run()
+    print(json.dumps(result.as_json()))
+    return 0
+
+
+def cmd_radio(args) -> int:
+    from radio.model import RadioSettings
+    from radio.node import RadioOptions, run_radio
+
+    _processes_log()
+    try:
+        settings = RadioSettings(loss=args.loss, latency=args.latency, bandwidth=args.bandwidth)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    return run_radio(RadioOptions(run=args.run, connect=_connect(args), seed=args.seed, settings=settings))
+
+
+def cmd_agent(args) -> int:
+    from agent.node import NodeOptions, run_node
+
+    _processes_log()
+    return run_node(args.id, NodeOptions(run=args.run, connect=_connect(args)))
+
+
+def cmd_base(args) -> int:
+    from agent.node import NodeOptions, run_node
+    from protocol.comms import BASE
+
+    _processes_log()
+    return run_node(BASE, NodeOptions(run=args.run, connect=_connect(args)))
+
+
+def _add_node_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", help="router endpoint(s)")
+    p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")
+
+
+def _add_radio_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--loss", type=float, default=0.0, help="probability a receiver misses a frame")
+    p.add_argument("--latency", type=int, default=0, help="extra ticks a frame spends in the air")
+    p.add_argument("--bandwidth", type=int, default=None, help="payload bytes per sender and tick")
 
 
 def cmd_scenario_export(args) -> int:
@@ -122,8 +227,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--inproc", action="store_true", help="run the in-process reference runner")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write result, trace, scenario and figure here")
+    p.add_argument("--out", metavar="DIR", help="write result, scenario, figure (and process logs) here")
+    p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"router endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--faults", metavar="TIMELINE.yaml", help="run this fault timeline during the trial")
+    _add_radio_args(p)
+    p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock at FACTOR")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("router", help="the Zenoh router the processes of a run connect to")
+    p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"endpoint (default {DEFAULT_ENDPOINT})")
+    p.set_defaults(func=cmd_router)
+
+    p = sub.add_parser("world", help="the world simulator process: ground truth and clock")
+    _add_trial_args(p)
+    p.add_argument("--strategy", choices=STRATEGIES, default="pred")
+    p.add_argument("--scenario", metavar="FILE", help="scenario file (default: generate from --seed)")
+    p.add_argument("--config", metavar="FILE.json", help="run configuration written by the launcher")
+    p.add_argument("--deadline", type=float, default=10.0, help="seconds a tick waits for commands")
+    p.add_argument("--startup", type=float, default=90.0, help="seconds to wait for every process")
+    p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock")
+    _add_node_args(p)
+    p.set_defaults(func=cmd_world)
+
+    p = sub.add_parser("radio", help="the radio emulator process")
+    p.add_argument("--seed", type=int, default=0, help="seed of the loss process")
+    _add_radio_args(p)
+    _add_node_args(p)
+    p.set_defaults(func=cmd_radio)
+
+    p = sub.add_parser("agent", help="one agent (robot) process")
+    p.add_argument("--id", type=int, required=True, help="agent id, 0..N-1")
+    _add_node_args(p)
+    p.set_defaults(func=cmd_agent)
+
+    p = sub.add_parser("base", help="the base station process")
+    _add_node_args(p)
+    p.set_defaults(func=cmd_base)
 
     p = sub.add_parser("scenario", help="scenario files")
     ssub = p.add_subparsers(dest="scenario_command", required=True)

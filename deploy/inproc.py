@@ -18,11 +18,10 @@ from protocol.codec import decode, encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.messages import Command, Frame, Observation, RxBatch
-from protocol.mission import Mission
 from protocol.results import TrialResult
-from radio.links import deliver
+from radio.model import Radio
 from world_sim.maps import load_map
-from world_sim.scenario import Scenario
+from world_sim.scenario import Scenario, mission_of
 from world_sim.world import World
 from world_sim.worldmap import WorldMap
 
@@ -41,22 +40,6 @@ def trial_world(config: RunConfig) -> WorldMap:
     return load_map(config.map, base=tuple(config.base), goal=tuple(config.goal))
 
 
-def mission_of(scenario: Scenario, config: RunConfig) -> Mission:
-    w = scenario.world
-    doors = tuple(d.rect for d in w.doors)
-    return Mission(
-        w.prior,
-        w.base,
-        w.goal,
-        scenario.agents,
-        config.team,
-        config.dt,
-        config.strategy,
-        doors,
-        config.cycle_fix,
-    )
-
-
 def run_trial(
     config: RunConfig,
     scenario: Scenario | None = None,
@@ -71,6 +54,7 @@ def run_trial(
     mission = mission_of(scenario, config)
     brains = {i: Brain(i, mission) for i in range(mission.n_agents)}
     base = BaseStation(mission)
+    radio = Radio(config.team.c_range, ideal=ideal)
     tick, observations = world.reset()
     inboxes: dict[int, list[Frame]] = {n: [] for n in [BASE, *brains]}
     while not world.done:
@@ -92,7 +76,7 @@ def run_trial(
         if progress is not None:
             progress(tick.k, config.max_ticks)
         positions = {**world.positions, BASE: scenario.world.base}
-        inboxes = deliver(frames, positions, world.truth, config.team.c_range, ideal=ideal)
+        inboxes, _ = radio.step(tick.k, frames, positions, world.truth)
     if trace is not None:
         trace.positions.append([world.positions[i] for i in sorted(world.positions)])
         trace.status = dict(world.status)

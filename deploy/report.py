@@ -32,7 +32,7 @@ def write_run(out: Path, config: RunConfig, result: TrialResult, trace) -> None:
     from deploy.trials import generate
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "result.json").write_text(json.dumps(result.model_dump(), indent=2) + "\n")
+    (out / "result.json").write_text(json.dumps(result.as_json(), indent=2) + "\n")
     (out / "config.json").write_text(config.model_dump_json(indent=2) + "\n")
     scenario = generate(trial_world(config), config)
     scenario.save(out / "scenario.relink")

@@ -35,6 +35,12 @@ class Keys:
     def map(self) -> str:
         return f"{self.root}/sim/map"
 
+    def mission(self) -> str:
+        return f"{self.root}/sim/mission"
+
+    def end(self) -> str:
+        return f"{self.root}/sim/end"
+
     def radio_tx(self, node: int | str) -> str:
         return f"{self.root}/radio/tx/{node}"
 

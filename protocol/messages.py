@@ -10,6 +10,8 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from protocol.results import TrialResult
+
 SCHEMA_VERSION = 1
 
 AgentStatus = Literal["active", "arrived", "infeasible", "trapped"]
@@ -31,6 +33,38 @@ class AgentPose(Message):
     y: float
 
 
+FaultKind = Literal[
+    "door-close",
+    "door-open",
+    "obstacle",
+    "link-loss",
+    "jam",
+    "partition",
+    "radio-off",
+    "radio-on",
+    "radio-clear",
+    "agent-kill",
+    "agent-freeze",
+]
+
+
+class Fault(Message):
+    """An injected fault (`relink inject`, on ctl/fault). The world stamps it with the tick it
+    applies from (`k`) and hands it on in that Tick, so the radio applies it in step; map faults
+    change the true map, agent faults are acted on by the agent process itself."""
+
+    TYPE: ClassVar[str] = "fault"
+    kind: FaultKind
+    door: str | None = None
+    rect: tuple[float, float, float, float] | None = None  # obstacle x, y, w, h (m)
+    p: float | None = Field(None, ge=0.0, le=1.0)  # link-loss probability
+    zone: tuple[float, float, Annotated[float, Field(gt=0)]] | None = None  # jam centre x, y, radius
+    sides: list[list[int]] | None = None  # partition: node ids on each side
+    agent: int | None = Field(None, ge=-1)
+    seconds: float | None = Field(None, gt=0)  # agent-freeze duration
+    k: int | None = Field(None, ge=0)
+
+
 class Tick(Message):
     """Start of tick k: true poses, the true map's version, and how many frames each agent
     sent during tick k-1 (so the radio knows when it holds them all)."""
@@ -41,6 +75,7 @@ class Tick(Message):
     poses: list[AgentPose]
     map_version: int = Field(ge=0)
     frames_sent: dict[int, Annotated[int, Field(ge=0)]] = {}
+    faults: list[Fault] = []
 
 
 class Observation(Message):
@@ -63,11 +98,12 @@ class Observation(Message):
 
 
 class Command(Message):
-    """Agent's answer for tick k: where to move, how many frames it sent, its status."""
+    """A node's answer for tick k: where to move, how many frames it sent, its status. The
+    base station (agent -1) answers too, so the world knows its frames are out; it never moves."""
 
     TYPE: ClassVar[str] = "cmd"
     k: int = Field(ge=0)
-    agent: int = Field(ge=0)
+    agent: int = Field(ge=-1)
     x: float
     y: float
     frames_sent: int = Field(0, ge=0)
@@ -137,6 +173,86 @@ class Packet(Message):
     plan: GroupPlan | None = None
 
 
+class MapSnapshot(Message):
+    """The true occupancy grid at `version` (np.packbits of the row-major bool grid, row = y);
+    published on every change and answered on query, so the radio filters on the map as it is."""
+
+    TYPE: ClassVar[str] = "map"
+    version: int = Field(ge=0)
+    k: int = Field(ge=0)
+    rows: int = Field(gt=0)
+    cols: int = Field(gt=0)
+    resolution: float = Field(gt=0)
+    origin: tuple[float, float]
+    occupied: bytes
+
+
+class WorldState(Message):
+    """The world after tick k, for monitors: poses, each agent's reported status, progress."""
+
+    TYPE: ClassVar[str] = "state"
+    k: int = Field(ge=0)
+    t: float = Field(ge=0)
+    max_ticks: int = Field(ge=1)
+    poses: list[AgentPose]
+    status: dict[int, str]
+    stalled: list[int] = []  # agents whose command missed this tick's deadline
+    dead: list[int] = []
+    map_version: int = Field(ge=0)
+    distance_m: float = Field(ge=0)
+    groups: int = Field(ge=0)
+    outcome: str | None = None
+
+
+class TrialEnd(Message):
+    """The trial is over: the world's result (DESIGN section 8). Every node exits on it."""
+
+    TYPE: ClassVar[str] = "end"
+    result: TrialResult
+    reason: str = ""
+
+
+class LinkGraph(Message):
+    """What the radio did in tick k: the directed links that carried frames, and counters
+    per directed link "src>dst" (cumulative: sent, delivered, and drops by reason)."""
+
+    TYPE: ClassVar[str] = "links"
+    k: int = Field(ge=0)
+    edges: list[tuple[int, int]]
+    latency_ms: float = Field(0.0, ge=0)  # wall time from holding all frames to the batches out
+    counters: dict[str, dict[str, int]] = {}
+
+
+class Telemetry(Message):
+    """An agent's tap for monitors (never read by another agent): mode, waypoint, status."""
+
+    TYPE: ClassVar[str] = "telemetry"
+    k: int = Field(ge=0)
+    agent: int = Field(ge=0)
+    x: float
+    y: float
+    waypoint: tuple[float, float]
+    status: AgentStatus
+    mode: str = ""
+    step_ms: float = Field(0.0, ge=0)
+
+
 MESSAGE_TYPES: dict[str, type[Message]] = {
-    m.TYPE: m for m in (AgentPose, Tick, Observation, Command, Frame, RxBatch, Packet, GroupPlan)
+    m.TYPE: m
+    for m in (
+        AgentPose,
+        Tick,
+        Observation,
+        Command,
+        Frame,
+        RxBatch,
+        Packet,
+        GroupPlan,
+        Fault,
+        MapSnapshot,
+        WorldState,
+        TrialEnd,
+        LinkGraph,
+        Telemetry,
+    )
 }

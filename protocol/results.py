@@ -10,21 +10,31 @@ Status = Literal["success", "infeasible", "timeout"]
 
 
 class Groups(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     initial: int
     max: int
     final: int
 
 
 class ChainLink(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     agent: int
     x: float
     y: float
 
 
+class FaultRecord(BaseModel):
+    """An injected fault as the world recorded it: when it applied and what it was."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    k: int
+    t: float
+    kind: str
+    detail: str = ""
+
+
 class TrialResult(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     seed: int
     strategy: str
     solvable: bool | None
@@ -36,3 +46,8 @@ class TrialResult(BaseModel):
     chain: list[ChainLink]
     ticks: int
     wall_s: float
+    faults: list[FaultRecord] = []  # only in runs with injected faults
+
+    def as_json(self) -> dict:
+        """The result object of DESIGN section 8, plus `faults` when any were injected."""
+        return self.model_dump(exclude=set() if self.faults else {"faults"})

@@ -18,14 +18,21 @@ from protocol.messages import (
     SCHEMA_VERSION,
     AgentPose,
     Command,
+    Fault,
     Frame,
     GroupPlan,
+    LinkGraph,
+    MapSnapshot,
     Message,
     Observation,
     Packet,
     RxBatch,
+    Telemetry,
     Tick,
+    TrialEnd,
+    WorldState,
 )
+from protocol.results import ChainLink, FaultRecord, Groups, TrialResult
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -105,6 +112,84 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         flags=st.dictionaries(AGENT, st.sampled_from(["trapped", "infeasible"]), max_size=2),
         plan=st.none() | PLAN,
     ),
+    Fault: st.builds(
+        Fault,
+        kind=st.sampled_from(["door-close", "jam", "partition", "agent-freeze", "link-loss"]),
+        door=st.none() | st.text(max_size=6),
+        rect=st.none() | st.tuples(FINITE, FINITE, FINITE, FINITE),
+        p=st.none() | st.floats(0.0, 1.0),
+        zone=st.none() | st.tuples(FINITE, FINITE, POSITIVE),
+        sides=st.none() | st.lists(st.lists(NODE, max_size=3), max_size=2),
+        agent=st.none() | NODE,
+        seconds=st.none() | POSITIVE,
+        k=st.none() | U63,
+    ),
+    MapSnapshot: st.builds(
+        MapSnapshot,
+        version=U63,
+        k=U63,
+        rows=st.integers(1, 2**31),
+        cols=st.integers(1, 2**31),
+        resolution=POSITIVE,
+        origin=_XY,
+        occupied=st.binary(max_size=32),
+    ),
+    WorldState: st.builds(
+        WorldState,
+        k=U63,
+        t=NONNEG,
+        max_ticks=st.integers(1, 2**31),
+        poses=st.lists(POSE, max_size=3),
+        status=st.dictionaries(AGENT, st.sampled_from(["active", "arrived"]), max_size=3),
+        stalled=st.lists(AGENT, max_size=2),
+        dead=st.lists(AGENT, max_size=2),
+        map_version=U63,
+        distance_m=NONNEG,
+        groups=st.integers(0, 100),
+        outcome=st.none() | st.sampled_from(["success", "timeout"]),
+    ),
+    TrialEnd: st.builds(
+        TrialEnd,
+        result=st.builds(
+            TrialResult,
+            seed=U63,
+            strategy=st.sampled_from(["full", "pred"]),
+            solvable=st.none() | st.booleans(),
+            status=st.sampled_from(["success", "infeasible", "timeout"]),
+            mission_time_s=st.none() | NONNEG,
+            reconnection_time_s=st.none() | NONNEG,
+            distance_m=NONNEG,
+            groups=st.builds(
+                Groups, initial=st.integers(0, 9), max=st.integers(0, 9), final=st.integers(0, 9)
+            ),
+            chain=st.lists(st.builds(ChainLink, agent=AGENT, x=FINITE, y=FINITE), max_size=3),
+            ticks=U63,
+            wall_s=NONNEG,
+            faults=st.lists(
+                st.builds(FaultRecord, k=U63, t=NONNEG, kind=st.text(max_size=6), detail=st.text(max_size=6)),
+                max_size=2,
+            ),
+        ),
+        reason=st.text(max_size=8),
+    ),
+    LinkGraph: st.builds(
+        LinkGraph,
+        k=U63,
+        edges=st.lists(st.tuples(NODE, NODE), max_size=4),
+        latency_ms=NONNEG,
+        counters=st.dictionaries(st.text(max_size=5), st.dictionaries(st.text(max_size=5), U63, max_size=2)),
+    ),
+    Telemetry: st.builds(
+        Telemetry,
+        k=U63,
+        agent=AGENT,
+        x=FINITE,
+        y=FINITE,
+        waypoint=_XY,
+        status=st.sampled_from(["active", "trapped"]),
+        mode=st.text(max_size=8),
+        step_ms=NONNEG,
+    ),
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
 _PLAN = GroupPlan(
@@ -148,6 +233,56 @@ SAMPLES: dict[type[Message], Message] = {
         held={0: {0: 0.4, -1: 0.2}},
         flags={2: "trapped"},
         plan=_PLAN,
+    ),
+    Fault: Fault(
+        kind="jam",
+        door="d1",
+        rect=(1.0, 2.0, 3.0, 4.0),
+        p=0.3,
+        zone=(10.0, 10.0, 5.0),
+        sides=[[0, 1], [2, -1]],
+        agent=2,
+        seconds=1.5,
+        k=4,
+    ),
+    MapSnapshot: MapSnapshot(
+        version=2, k=3, rows=2, cols=4, resolution=0.5, origin=(0.0, 0.0), occupied=b"\xf0"
+    ),
+    WorldState: WorldState(
+        k=3,
+        t=0.6,
+        max_ticks=3000,
+        poses=[AgentPose(agent=0, x=1.0, y=2.0)],
+        status={0: "active"},
+        stalled=[0],
+        dead=[1],
+        map_version=1,
+        distance_m=3.5,
+        groups=2,
+        outcome="success",
+    ),
+    TrialEnd: TrialEnd(
+        result=TrialResult(
+            seed=1,
+            strategy="pred",
+            solvable=True,
+            status="success",
+            mission_time_s=30.2,
+            reconnection_time_s=12.0,
+            distance_m=250.0,
+            groups=Groups(initial=3, max=3, final=1),
+            chain=[ChainLink(agent=0, x=1.0, y=2.0)],
+            ticks=152,
+            wall_s=3.2,
+            faults=[FaultRecord(k=5, t=1.0, kind="door-close", detail="door=d1")],
+        ),
+        reason="stopped",
+    ),
+    LinkGraph: LinkGraph(
+        k=3, edges=[(-1, 0)], latency_ms=0.4, counters={"-1>0": {"sent": 3, "delivered": 2}}
+    ),
+    Telemetry: Telemetry(
+        k=3, agent=0, x=1.0, y=2.0, waypoint=(3.0, 4.0), status="active", mode="chain", step_ms=2.5
     ),
 }
 
@@ -396,7 +531,7 @@ NEGATIVE_CASES = [
     (Observation, "agent", -1),
     (Observation, "range_max", 0.0),
     (Command, "k", -1),
-    (Command, "agent", -1),
+    (Command, "agent", -2),  # -1 is the base station
     (Command, "frames_sent", -1),
     (Frame, "k", -1),
     (Frame, "seq", -1),

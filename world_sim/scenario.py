@@ -13,7 +13,9 @@ from typing import Literal
 import msgpack
 import numpy as np
 
+from protocol.config import RunConfig
 from protocol.grid import OccupancyGrid
+from protocol.mission import Mission
 from world_sim.worldmap import Door, WorldMap
 
 EventKind = Literal["door-close", "door-open", "obstacle"]
@@ -163,3 +165,20 @@ class Scenario:
             return cls.from_bytes(data)
         except ScenarioError as exc:
             raise ScenarioError(f"{path}: {exc}") from None
+
+
+def mission_of(scenario: Scenario, config: RunConfig) -> Mission:
+    """What the robots are told at t = 0: the prior, base, goal, start and the team's rules."""
+    w = scenario.world
+    doors = tuple(d.rect for d in w.doors)
+    return Mission(
+        w.prior,
+        w.base,
+        w.goal,
+        scenario.agents,
+        config.team,
+        config.dt,
+        config.strategy,
+        doors,
+        config.cycle_fix,
+    )

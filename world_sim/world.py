@@ -17,9 +17,9 @@ from protocol.config import RunConfig
 from protocol.geometry import advance, distance
 from protocol.lidar import angle_increment, angle_min, cast
 from protocol.messages import AgentPose, CellRecord, Command, Observation, Tick
-from protocol.results import ChainLink, Groups, TrialResult
+from protocol.results import ChainLink, FaultRecord, Groups, TrialResult
 from world_sim.metrics import MetricsTracker
-from world_sim.scenario import Scenario
+from world_sim.scenario import ChangeEvent, Scenario
 
 WORLD_OBSERVER = -2  # observer id of records the world reveals to the Full baseline
 CONCLUDED = ("infeasible", "trapped")
@@ -34,7 +34,6 @@ class World:
         self.metrics = MetricsTracker(
             config.team.c_range, scenario.world.base, scenario.world.goal, config.team.goal_tolerance
         )
-        self._events = sorted(scenario.events, key=lambda e: e.t)
 
     # -- gymnasium-style verbs ----------------------------------------------------------
     def reset(self) -> tuple[Tick, dict[int, Observation]]:
@@ -47,7 +46,9 @@ class World:
         self.truth = self.scenario.grid_of(self.state)
         self.map_version = 0
         self.changed_cells: set[tuple[int, int]] = set()
+        self._events = sorted(self.scenario.events, key=lambda e: e.t)
         self._next_event = 0
+        self.faults: list[FaultRecord] = []
         self.outcome: str | None = None
         self.end_time: float | None = None
         self._apply_events()
@@ -75,6 +76,16 @@ class World:
             self.outcome, self.end_time = "timeout", None
         frames_sent = {i: c.frames_sent for i, c in sorted(commands.items())}
         return self._tick(frames_sent), self._observations()
+
+    def inject(self, kind: str, detail: str = "", event: ChangeEvent | None = None) -> None:
+        """Record a fault injected now; a map fault (`event`) changes the truth on the next step."""
+        self.faults.append(FaultRecord(k=self.k, t=self.t, kind=kind, detail=detail))
+        if event is not None:
+            if event.kind in ("door-close", "door-open") and event.door not in self.scenario.world.door_names:
+                raise ValueError(f"unknown door {event.door!r}")
+            pending = self._events[self._next_event :]
+            at = self._next_event + sum(1 for e in pending if e.t <= event.t)
+            self._events.insert(at, ChangeEvent(self.t, event.kind, event.door, event.rect))
 
     # -- internals ---------------------------------------------------------------------
     @property
@@ -172,4 +183,5 @@ class World:
             chain=[ChainLink(agent=a, x=x, y=y) for a, x, y in m.chain],
             ticks=self.k,
             wall_s=wall_s,
+            faults=list(self.faults),
         )

@@ -1,0 +1,140 @@
+"""The agent and base-station processes: a Brain (or the BaseStation) over Zenoh.
+
+An agent steps once it holds both its Observation and its RxBatch of tick k, publishes its
+frames on its own `radio/tx/<id>`, then its Command (which tells the world how many frames
+it sent), then telemetry for monitors. The base station steps on its RxBatch alone and
+answers with a Command too, so the world and the radio know its frames are out.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import time
+from dataclasses import dataclass
+
+from agent.base_station import BaseStation
+from agent.brain import Brain
+from protocol.bootstrap import fetch_mission
+from protocol.bus import Bus, Delivery
+from protocol.codec import encode
+from protocol.comms import BASE
+from protocol.keys import Keys
+from protocol.messages import Command, Fault, Frame, Observation, RxBatch, Telemetry
+
+log = logging.getLogger("relink.agent")
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    run: str = "default"
+    connect: tuple[str, ...] = ()
+    startup_s: float = 60.0
+
+
+class AgentNode:
+    def __init__(self, me: int, options: NodeOptions) -> None:
+        self.me = me
+        self.options = options
+        self.keys = Keys(options.run)
+        self.obs: dict[int, Observation] = {}
+        self.rx: dict[int, RxBatch] = {}
+        self.exit_code: int | None = None
+
+    @property
+    def role(self) -> str:
+        return "base" if self.me == BASE else "agent"
+
+    def run(self) -> int:
+        keys, me = self.keys, self.me
+        name = "base" if me == BASE else f"agent {me}"
+        with Bus(name, self.options.connect) as bus:
+            self.bus = bus
+            if me != BASE:
+                bus.subscribe(keys.obs(me), "obs")
+            bus.subscribe(keys.radio_rx(me), "rx")
+            bus.subscribe(keys.end(), "end")
+            bus.subscribe(keys.ctl("fault"), "fault")
+            bus.watch_alive(keys.alive("world", "*"), "world")
+            mission = fetch_mission(bus, keys, self.options.startup_s)
+            if me != BASE and not 0 <= me < mission.n_agents:
+                log.error("agent id %d: this run has agents 0..%d", me, mission.n_agents - 1)
+                return 2
+            self.brain = BaseStation(mission) if me == BASE else Brain(me, mission)
+            self.mission = mission
+            bus.announce(keys.alive(self.role, me))
+            while self.exit_code is None:
+                d = bus.recv(timeout=1.0)
+                if d is not None:
+                    self._handle(d)
+                self._step_ready()
+            return self.exit_code
+
+    def _handle(self, d: Delivery) -> None:
+        if d.tag == "world":
+            if not d.alive:
+                log.error("the world process is gone; %s stops", self.role)
+                self.exit_code = 1
+        elif d.tag == "end":
+            self.exit_code = 0
+        elif d.tag == "fault":
+            fault = self.bus.decode(d, Fault)
+            if fault is not None and fault.agent == self.me:
+                self._suffer(fault)
+        elif d.tag == "obs":
+            obs = self.bus.decode(d, Observation)
+            if obs is not None and obs.agent == self.me:
+                self.obs[obs.k] = obs
+        elif d.tag == "rx":
+            rx = self.bus.decode(d, RxBatch)
+            if rx is not None and rx.agent == self.me:
+                self.rx[rx.k] = rx
+
+    def _suffer(self, fault: Fault) -> None:
+        if fault.kind == "agent-kill":
+            log.error("%s killed by fault injection", self.role)
+            os.kill(os.getpid(), signal.SIGKILL)
+        elif fault.kind == "agent-freeze" and fault.seconds:
+            log.warning("%s frozen for %.1f s by fault injection", self.role, fault.seconds)
+            time.sleep(fault.seconds)
+
+    def _step_ready(self) -> None:
+        ready = sorted(k for k in self.rx if self.me == BASE or k in self.obs)
+        for k in ready:
+            rx = self.rx.pop(k)
+            t0 = time.perf_counter()
+            if self.me == BASE:
+                out = self.brain.step(k, rx)
+                x, y = self.mission.base
+                cmd = Command(k=k, agent=BASE, x=x, y=y, frames_sent=len(out))
+            else:
+                obs = self.obs.pop(k)
+                cmd, out = self.brain.step(obs, rx)
+                cmd = cmd.model_copy(update={"frames_sent": len(out)})
+            for seq, payload in enumerate(out):
+                frame = Frame(src=self.me, seq=seq, k=k, payload=payload)
+                self.bus.publish(self.keys.radio_tx(self.me), encode(frame))
+            self.bus.publish(self.keys.cmd(self.me), encode(cmd))
+            if self.me != BASE:
+                self._telemetry(cmd, (time.perf_counter() - t0) * 1000.0)
+            for stale in [j for j in self.obs if j < k]:
+                del self.obs[stale]
+
+    def _telemetry(self, cmd: Command, step_ms: float) -> None:
+        b = self.brain
+        tel = Telemetry(
+            k=cmd.k,
+            agent=self.me,
+            x=b.pose[0],
+            y=b.pose[1],
+            waypoint=(cmd.x, cmd.y),
+            status=cmd.status,
+            mode=str(getattr(b.strategy, "mode", "")),
+            step_ms=step_ms,
+        )
+        self.bus.publish(self.keys.agent_status(self.me), encode(tel))
+
+
+def run_node(me: int, options: NodeOptions) -> int:
+    return AgentNode(me, options).run()

@@ -1,0 +1,207 @@
+"""`relink run`: the whole distributed system for one trial, supervised.
+
+Router, world, radio, base and every agent are separate OS processes (started with
+`subprocess`, never forked from a process holding a session). The launcher watches them:
+the trial's result arrives on `sim/end`; a child that dies first ends the run with a message
+naming it and the tail of its log; Ctrl-C ends it too. Nothing is left running afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from deploy.faults import due
+from deploy.inproc import Trace, trial_world
+from deploy.trials import generate, solvable
+from protocol.bus import Bus
+from protocol.codec import encode
+from protocol.config import RunConfig
+from protocol.keys import Keys
+from protocol.messages import Fault, TrialEnd, WorldState
+from protocol.results import TrialResult
+from protocol.session import DEFAULT_ENDPOINT, SessionError
+
+
+class LaunchError(RuntimeError):
+    """The run could not be carried out: one line (with a log tail) for the user."""
+
+
+@dataclass(frozen=True)
+class LaunchOptions:
+    listen: str = DEFAULT_ENDPOINT
+    out: Path | None = None  # keep logs (and scenario, config) here; else a temporary directory
+    timeline: Sequence[tuple[float, Fault]] = ()
+    loss: float = 0.0
+    latency: int = 0
+    bandwidth: int | None = None
+    deadline_s: float = 10.0
+    realtime: float | None = None
+    startup_s: float = 90.0
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log: Path
+
+
+@dataclass
+class Supervisor:
+    """The children of one run; `stop()` leaves none behind."""
+
+    log_dir: Path
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, name: str, args: Sequence[str]) -> Child:
+        log = self.log_dir / f"{name}.log"
+        with open(log, "wb") as fh:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "deploy.cli", *args],
+                stdout=fh,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )
+        child = Child(name, proc, log)
+        self.children.append(child)
+        return child
+
+    def failed(self) -> Child | None:
+        return next((c for c in self.children if c.proc.poll() is not None), None)
+
+    def stop(self, grace_s: float = 5.0, last: str = "router") -> None:
+        """Give the children `grace_s` to exit on their own (they do on `sim/end`), then
+        terminate, then kill; the router goes last, after everyone who talks through it."""
+        first = [c for c in self.children if c.name != last]
+        deadline = time.monotonic() + grace_s
+        for c in first:
+            _wait_or(c.proc, deadline - time.monotonic(), c.proc.terminate)
+        for c in first:
+            _wait_or(c.proc, 2.0, c.proc.kill)
+        for c in self.children:
+            if c.name == last:
+                _wait_or(c.proc, 0.0, c.proc.terminate)
+                _wait_or(c.proc, 3.0, c.proc.kill)
+        for c in self.children:
+            c.proc.wait()
+
+
+def _wait_or(proc: subprocess.Popen, timeout: float, then: Callable[[], None]) -> None:
+    try:
+        proc.wait(timeout=max(0.01, timeout))
+    except subprocess.TimeoutExpired:
+        then()
+
+
+def log_tail(path: Path, lines: int = 6) -> str:
+    try:
+        text = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return "\n".join("    " + line for line in text[-lines:])
+
+
+def launch(
+    config: RunConfig,
+    options: LaunchOptions,
+    progress: Callable[[int, int], None] | None = None,
+    trace: Trace | None = None,
+) -> TrialResult:
+    start = time.perf_counter()
+    scenario = generate(trial_world(config), config)
+    keep_dir = options.out is not None
+    run_dir = Path(options.out) if keep_dir else Path(tempfile.mkdtemp(prefix="relink-run-"))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    scenario_file, config_file = run_dir / "scenario.relink", run_dir / "config.json"
+    scenario.save(scenario_file)
+    config_file.write_text(config.model_dump_json(indent=2))
+    run_id = f"r{os.getpid()}-{config.seed}"
+    keys = Keys(run_id)
+    ep = options.listen
+    common = ["--run", run_id, "--connect", ep]
+    sup = Supervisor(run_dir)
+    ok = False
+    try:
+        sup.start("router", ["router", "--listen", ep])
+        time.sleep(0.3)
+        if (dead := sup.failed()) is not None:
+            raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}")
+        try:
+            bus = Bus("launcher", [ep])
+        except SessionError as exc:
+            raise LaunchError(str(exc)) from None
+        with bus:
+            bus.subscribe(keys.end(), "end")
+            bus.subscribe(keys.state(), "state")
+            world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
+            world_args += ["--deadline", str(options.deadline_s), "--startup", str(options.startup_s)]
+            if options.realtime:
+                world_args += ["--realtime", str(options.realtime)]
+            sup.start("world", [*world_args, *common])
+            radio_args = ["radio", "--seed", str(config.seed), "--loss", str(options.loss)]
+            radio_args += ["--latency", str(options.latency)]
+            if options.bandwidth:
+                radio_args += ["--bandwidth", str(options.bandwidth)]
+            sup.start("radio", [*radio_args, *common])
+            sup.start("base", ["base", *common])
+            for i in range(len(scenario.agents)):
+                sup.start(f"agent-{i}", ["agent", "--id", str(i), *common])
+            judged = solvable(scenario, config)
+            result = _supervise(bus, keys, sup, options, progress, trace)
+        ok = True
+    finally:
+        sup.stop()
+        if not keep_dir and ok:
+            shutil.rmtree(run_dir, ignore_errors=True)
+    return result.model_copy(update={"solvable": judged, "wall_s": time.perf_counter() - start})
+
+
+def _supervise(
+    bus: Bus,
+    keys: Keys,
+    sup: Supervisor,
+    options: LaunchOptions,
+    progress: Callable[[int, int], None] | None,
+    trace: Trace | None,
+) -> TrialResult:
+    sent = 0
+    timeline = list(options.timeline)
+    while True:
+        d = bus.recv(timeout=0.25)
+        if d is not None and d.tag == "end":
+            end = bus.decode(d, TrialEnd)
+            if end is not None:
+                return end.result
+        if d is not None and d.tag == "state":
+            state = bus.decode(d, WorldState)
+            if state is not None:
+                if progress is not None:
+                    progress(state.k, state.max_ticks)
+                if trace is not None:
+                    trace.positions.append([(p.x, p.y) for p in state.poses])
+                    trace.status = dict(state.status)
+                now = due(timeline, sent, state.t)
+                for _, fault in timeline[sent:now]:
+                    bus.publish(keys.ctl("fault"), encode(fault))
+                sent = now
+        dead = sup.failed()
+        if dead is not None:
+            time.sleep(0.5)  # the world may have ended the trial and the end be on its way
+            d = bus.recv(timeout=0.5)
+            while d is not None:
+                if d.tag == "end" and (end := bus.decode(d, TrialEnd)) is not None:
+                    return end.result
+                d = bus.recv(timeout=0.1)
+            code = dead.proc.returncode
+            how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
+            where = f" (logs in {sup.log_dir})"
+            raise LaunchError(f"{dead.name} {how} before the trial ended{where}:\n{log_tail(dead.log)}")

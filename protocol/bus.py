@@ -1,0 +1,147 @@
+"""The thin Zenoh shell every node shares: one inbox, cached publishers, liveliness, drops.
+
+Zenoh calls back on its own threads; a callback here only appends to the node's inbox, and
+the node's single main thread does all decoding, stepping and publishing. That keeps every
+core single-threaded and the order of work explicit.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TypeVar
+
+import zenoh
+
+from protocol.codec import DecodeError, decode
+from protocol.messages import Message
+from protocol.session import open_session
+
+M = TypeVar("M", bound=Message)
+log = logging.getLogger("relink.bus")
+
+
+@dataclass(frozen=True)
+class Delivery:
+    """One thing that reached the node: a sample on a subscribed key, or a liveliness change
+    (`alive` False when the token went away)."""
+
+    tag: str
+    key: str
+    payload: bytes = b""
+    alive: bool = True
+
+
+class Drops:
+    """Bad input is dropped, counted per (source, reason) and logged once per pair."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.counts: Counter[tuple[str, str]] = Counter()
+
+    def add(self, source: str, reason: str) -> None:
+        pair = (source, reason)
+        if pair not in self.counts:
+            log.warning("%s: dropping %s payloads from %s (counted from now on)", self.name, reason, source)
+        self.counts[pair] += 1
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+
+class Bus:
+    def __init__(
+        self, name: str, connect: Sequence[str] = (), mode: str = "client", listen: Sequence[str] = ()
+    ) -> None:
+        self.name = name
+        self.session = open_session(mode, connect, listen)
+        self.inbox: queue.Queue[Delivery] = queue.Queue()
+        self.drops = Drops(name)
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._entities: list = []
+
+    # -- receiving ---------------------------------------------------------------------
+    def subscribe(self, key: str, tag: str) -> None:
+        put = self.inbox.put
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            put(Delivery(tag, str(sample.key_expr), sample.payload.to_bytes()))
+
+        self._entities.append(self.session.declare_subscriber(key, on_sample))
+
+    def watch_alive(self, key: str, tag: str = "alive") -> None:
+        """Liveliness tokens under `key`: present ones now (history), then every change."""
+        put = self.inbox.put
+
+        def on_change(sample: zenoh.Sample) -> None:
+            put(Delivery(tag, str(sample.key_expr), alive=sample.kind == zenoh.SampleKind.PUT))
+
+        self._entities.append(self.session.liveliness().declare_subscriber(key, on_change, history=True))
+
+    def recv(self, timeout: float | None) -> Delivery | None:
+        try:
+            return self.inbox.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def decode(self, delivery: Delivery, expected: type[M]) -> M | None:
+        """The message, or None after counting the drop against the key it came on."""
+        try:
+            return decode(delivery.payload, expected)
+        except DecodeError as exc:
+            self.drops.add(delivery.key, exc.reason)
+            return None
+
+    # -- sending -----------------------------------------------------------------------
+    def publish(self, key: str, payload: bytes) -> None:
+        pub = self._publishers.get(key)
+        if pub is None:
+            # lockstep traffic must never be dropped under load: block instead
+            pub = self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK, reliability=zenoh.Reliability.RELIABLE
+            )
+            self._publishers[key] = pub
+        pub.put(payload)
+
+    def announce(self, key: str) -> None:
+        """Declare a liveliness token: others see this node alive until it closes or dies."""
+        self._entities.append(self.session.liveliness().declare_token(key))
+
+    def serve(self, key: str, answer: Callable[[], bytes | None]) -> None:
+        """Answer queries on `key` (runs on a Zenoh thread: `answer` must only read)."""
+
+        def on_query(query: zenoh.Query) -> None:
+            data = answer()
+            if data is not None:
+                query.reply(key, data)
+
+        self._entities.append(self.session.declare_queryable(key, on_query))
+
+    def fetch(self, key: str, timeout: float = 2.0) -> bytes | None:
+        for reply in self.session.get(key, timeout=timeout):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        return None
+
+    # -- lifetime ----------------------------------------------------------------------
+    def close(self) -> None:
+        if self.session.is_closed():
+            return
+        for ent in [*self._entities, *self._publishers.values()]:
+            try:
+                ent.undeclare()
+            except zenoh.ZError:
+                pass
+        self._entities.clear()
+        self._publishers.clear()
+        self.session.close()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

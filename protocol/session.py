@@ -1,0 +1,58 @@
+"""The one place a Zenoh session is configured: mode, endpoints, no multicast scouting.
+
+Every relink process is a client of one router (`relink router`), so all traffic takes one
+known path and nothing is discovered behind the user's back.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+
+import zenoh
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+class SessionError(RuntimeError):
+    """The bus cannot be reached or an endpoint is unusable: one line for the user."""
+
+
+def session_config(
+    mode: str = "client", connect: Sequence[str] = (), listen: Sequence[str] = ()
+) -> zenoh.Config:
+    if mode not in ("client", "peer", "router"):
+        raise SessionError(f"session mode {mode!r}: use client, peer or router")
+    for ep in (*connect, *listen):
+        if "/" not in ep:
+            raise SessionError(f"endpoint {ep!r}: expected PROTO/ADDRESS, e.g. {DEFAULT_ENDPOINT}")
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    return conf
+
+
+def open_session(
+    mode: str = "client",
+    connect: Sequence[str] = (),
+    listen: Sequence[str] = (),
+    timeout: float = 10.0,
+) -> zenoh.Session:
+    """Open a session; a client retries until the router answers or `timeout` passes (a
+    router or peer that cannot listen fails at once)."""
+    conf_args = (mode, tuple(connect), tuple(listen))
+    deadline = time.monotonic() + (timeout if mode == "client" else 0.0)
+    while True:
+        try:
+            return zenoh.open(session_config(*conf_args))
+        except zenoh.ZError as exc:
+            if time.monotonic() >= deadline:
+                where = ", ".join((*connect, *listen)) or "(no endpoint)"
+                raise SessionError(f"cannot open a zenoh {mode} session on {where}: {exc}") from None
+            time.sleep(0.2)

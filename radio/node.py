@@ -1,0 +1,146 @@
+"""The radio emulator process: the Radio core over Zenoh.
+
+Per tick k it waits for the Tick (poses, map version, how many frames each node sent during
+k-1), for all those frames and for the true map of that version, then hands every node its
+RxBatch and publishes the link graph. Agents hear each other only through here.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter, defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.bootstrap import fetch_mission, grid_of
+from protocol.bus import Bus, Delivery
+from protocol.codec import DecodeError, decode, encode
+from protocol.comms import BASE
+from protocol.grid import OccupancyGrid
+from protocol.keys import Keys
+from protocol.messages import Frame, MapSnapshot, RxBatch, Tick
+from radio.model import Radio, RadioSettings
+
+log = logging.getLogger("relink.radio")
+
+
+@dataclass(frozen=True)
+class RadioOptions:
+    run: str = "default"
+    connect: tuple[str, ...] = ()
+    seed: int = 0  # of the loss process
+    settings: RadioSettings = RadioSettings()
+    frame_wait_s: float = 10.0  # a frame the Tick announced and that never came is given up
+
+
+class RadioNode:
+    def __init__(self, options: RadioOptions) -> None:
+        self.options = options
+        self.keys = Keys(options.run)
+        self.frames: dict[int, list[Frame]] = defaultdict(list)  # by the tick they were sent in
+        self.maps: dict[int, OccupancyGrid] = {}
+        self.ticks: list[Tick] = []
+        self.ended = False
+
+    def run(self) -> int:
+        keys = self.keys
+        with Bus("radio", self.options.connect) as bus:
+            self.bus = bus
+            bus.subscribe(keys.tick(), "tick")
+            bus.subscribe(keys.radio_tx("*"), "tx")
+            bus.subscribe(keys.map(), "map")
+            bus.subscribe(keys.end(), "end")
+            bus.watch_alive(keys.alive("world", "*"), "world")
+            mission = fetch_mission(bus, keys)
+            self.base = mission.base
+            self.radio = Radio(
+                mission.team.c_range,
+                ideal=mission.strategy == "full",
+                settings=self.options.settings,
+                rng=np.random.default_rng(self.options.seed),
+            )
+            snap = bus.fetch(keys.map())
+            if snap:
+                self._take_map(decode(snap, MapSnapshot))
+            bus.announce(keys.alive("radio", 0))
+            waited_since: float | None = None
+            while not self.ended:
+                d = bus.recv(timeout=0.5)
+                if d is not None:
+                    if self._handle(d) == "world-gone":
+                        log.error("the world process is gone; the radio stops")
+                        return 1
+                while self.ticks and self._ready(self.ticks[0], waited_since):
+                    self._deliver(self.ticks.pop(0))
+                    waited_since = None
+                if self.ticks and waited_since is None:
+                    waited_since = time.monotonic()
+            return 0
+
+    def _handle(self, d: Delivery) -> str | None:
+        if d.tag == "world":
+            return None if d.alive else "world-gone"
+        if d.tag == "end":
+            self.ended = True
+        elif d.tag == "tick":
+            tick = self.bus.decode(d, Tick)
+            if tick is not None:
+                self.ticks.append(tick)
+        elif d.tag == "map":
+            snap = self.bus.decode(d, MapSnapshot)
+            if snap is not None:
+                self._take_map(snap)
+        elif d.tag == "tx":
+            frame = self.bus.decode(d, Frame)
+            if frame is None:
+                return None
+            if d.key.rsplit("/", 1)[-1] != str(frame.src):
+                self.bus.drops.add(d.key, "wrong-sender")
+            else:
+                self.frames[frame.k].append(frame)
+        return None
+
+    def _take_map(self, snap: MapSnapshot) -> None:
+        self.maps[snap.version] = grid_of(snap)
+
+    def _ready(self, tick: Tick, waited_since: float | None) -> bool:
+        if tick.map_version not in self.maps:
+            if waited_since is not None and time.monotonic() - waited_since > 1.0:
+                data = self.bus.fetch(self.keys.map())
+                if data:
+                    try:
+                        self._take_map(decode(data, MapSnapshot))
+                    except DecodeError:
+                        pass
+            return False
+        have = Counter(f.src for f in self.frames.get(tick.k - 1, ()))
+        if all(have[src] >= n for src, n in tick.frames_sent.items()):
+            return True
+        if waited_since is not None and time.monotonic() - waited_since > self.options.frame_wait_s:
+            log.warning("tick %d: gave up waiting for frames %s", tick.k, dict(tick.frames_sent))
+            return True
+        return False
+
+    def _deliver(self, tick: Tick) -> None:
+        t0 = time.perf_counter()
+        for fault in tick.faults:
+            self.radio.apply(fault)
+        positions = {p.agent: (p.x, p.y) for p in tick.poses}
+        positions[BASE] = self.base
+        frames = self.frames.pop(tick.k - 1, [])
+        for old in [k for k in self.frames if k < tick.k - 1]:
+            del self.frames[old]
+        grid = self.maps[tick.map_version]
+        for old in [v for v in self.maps if v < tick.map_version]:
+            del self.maps[old]
+        inboxes, links = self.radio.step(tick.k, frames, positions, grid)
+        for node, inbox in inboxes.items():
+            self.bus.publish(self.keys.radio_rx(node), encode(RxBatch(k=tick.k, agent=node, frames=inbox)))
+        latency_ms = (time.perf_counter() - t0) * 1000.0
+        self.bus.publish(self.keys.radio_links(), encode(links.model_copy(update={"latency_ms": latency_ms})))
+
+
+def run_radio(options: RadioOptions) -> int:
+    return RadioNode(options).run()

@@ -1,0 +1,218 @@
+"""The world process: drives the World core over Zenoh in the lockstep of DESIGN section 3.
+
+It is the clock and the ground truth. Per tick: publish the Tick and every agent's
+Observation, wait for every live node's Command (or the deadline), apply injected faults,
+step, publish the true map when it changed and the state for monitors. When the trial ends
+it publishes the result on `sim/end`, which every other process takes as its cue to exit.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+from protocol.bootstrap import packed
+from protocol.bus import Bus, Delivery
+from protocol.codec import encode
+from protocol.comms import BASE
+from protocol.config import RunConfig
+from protocol.keys import Keys
+from protocol.messages import Command, Fault, MapSnapshot, TrialEnd, WorldState
+from protocol.results import TrialResult
+from world_sim.scenario import ChangeEvent, Scenario, mission_of
+from world_sim.world import World
+
+log = logging.getLogger("relink.world")
+
+
+class StartupError(RuntimeError):
+    """Some process of the run never showed up."""
+
+
+@dataclass(frozen=True)
+class WorldOptions:
+    run: str = "default"
+    connect: tuple[str, ...] = ()
+    deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
+    startup_s: float = 60.0  # every process must be up by then
+    realtime: float | None = None  # tick on the wall clock at this factor (gives up equivalence)
+
+
+def snapshot(world: World) -> MapSnapshot:
+    g = world.truth
+    return MapSnapshot(
+        version=world.map_version,
+        k=world.k,
+        rows=g.shape[0],
+        cols=g.shape[1],
+        resolution=g.resolution,
+        origin=tuple(g.origin),
+        occupied=packed(g),
+    )
+
+
+def fault_detail(f: Fault) -> str:
+    fields = f.model_dump(exclude={"kind", "k"}, exclude_none=True)
+    return " ".join(f"{name}={value}" for name, value in fields.items())
+
+
+class WorldNode:
+    def __init__(self, scenario: Scenario, config: RunConfig, options: WorldOptions) -> None:
+        self.scenario = scenario
+        self.config = config
+        self.options = options
+        self.keys = Keys(options.run)
+        self.world = World(scenario, config, reveal_truth=config.strategy == "full")
+        self.mission_bytes = mission_of(scenario, config).to_bytes()
+        self.map_bytes = b""
+        self.map_bytes_version = -1
+        self.alive: set[str] = set()
+        self.dead: set[int] = set()
+        self.faults: list[Fault] = []
+        self.stopped = ""
+
+    # -- the process -------------------------------------------------------------------
+    def run(self) -> TrialResult:
+        start = time.perf_counter()
+        keys, world = self.keys, self.world
+        with Bus("world", self.options.connect) as bus:
+            self.bus = bus
+            bus.serve(keys.mission(), lambda: self.mission_bytes)
+            bus.serve(keys.map(), lambda: self.map_bytes)
+            bus.subscribe(keys.cmd("*"), "cmd")
+            bus.subscribe(keys.ctl("fault"), "fault")
+            bus.subscribe(keys.ctl("stop"), "stop")
+            bus.watch_alive(f"{keys.root}/alive/**")
+            bus.announce(keys.alive("world", 0))
+            tick, observations = world.reset()
+            self._publish_map()
+            self._await_team()
+            self._publish_state([])
+            log.info("all %d agents, base and radio are up; tick 0", world.n)
+            extra_sent: dict[int, int] = {}
+            period = self.config.dt / self.options.realtime if self.options.realtime else None
+            while not world.done and not self.stopped:
+                t0 = time.monotonic()
+                if extra_sent:
+                    tick = tick.model_copy(update={"frames_sent": {**tick.frames_sent, **extra_sent}})
+                bus.publish(keys.tick(), encode(tick))
+                for i, obs in observations.items():
+                    if i not in self.dead:
+                        bus.publish(keys.obs(i), encode(obs))
+                commands, stalled = self._collect(tick.k, t0, period)
+                base_cmd = commands.pop(BASE, None)
+                extra_sent = {BASE: base_cmd.frames_sent if base_cmd else 0}
+                faults = self._apply_faults()
+                tick, observations = world.step(commands)
+                tick = tick.model_copy(update={"faults": faults})
+                if self.map_bytes_version != world.map_version:
+                    self._publish_map()
+                self._publish_state(stalled)
+                if period is not None:
+                    time.sleep(max(0.0, period - (time.monotonic() - t0)))
+            result = world.result(self.config.seed, self.config.strategy, None, time.perf_counter() - start)
+            bus.publish(keys.end(), encode(TrialEnd(result=result, reason=self.stopped)))
+            time.sleep(0.2)  # let the end message leave before the session closes
+            return result
+
+    # -- lockstep ----------------------------------------------------------------------
+    def _expected(self) -> set[str]:
+        return {"radio/0", "base/-1", *(f"agent/{i}" for i in range(self.world.n))}
+
+    def _await_team(self) -> None:
+        deadline = time.monotonic() + self.options.startup_s
+        while not self._expected() <= self.alive:
+            d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+            if d is None:
+                missing = ", ".join(sorted(self._expected() - self.alive))
+                raise StartupError(f"not up after {self.options.startup_s:g} s: {missing}")
+            self._handle(d, None)
+
+    def _collect(self, k: int, t0: float, period: float | None) -> tuple[dict[int, Command], list[int]]:
+        """Commands of tick k from every live agent and the base, until the deadline."""
+        budget = self.options.deadline_s if period is None else min(self.options.deadline_s, period)
+        deadline = t0 + budget
+        commands: dict[int, Command] = {}
+        while not self.stopped:
+            waiting = {BASE, *range(self.world.n)} - self.dead - set(commands)
+            if not waiting:
+                break
+            d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+            if d is None:
+                log.warning("tick %d: no command from %s within %.1f s", k, sorted(waiting), budget)
+                return commands, sorted(waiting - {BASE})
+            cmd = self._handle(d, k)
+            if cmd is not None:
+                commands[cmd.agent] = cmd
+        return commands, []
+
+    def _handle(self, d: Delivery, k: int | None) -> Command | None:
+        """One delivery; returns a command of tick k from the node its key names."""
+        if d.tag == "alive":
+            who = d.key.split("/alive/", 1)[-1]
+            if d.alive:
+                self.alive.add(who)
+            else:
+                self.alive.discard(who)
+                role, _, ident = who.partition("/")
+                if role == "agent" and ident.lstrip("-").isdigit():
+                    self.dead.add(int(ident))
+                    log.warning("agent %s is gone (liveliness lost)", ident)
+            return None
+        if d.tag == "stop":
+            self.stopped = "stopped by operator"
+            return None
+        if d.tag == "fault":
+            fault = self.bus.decode(d, Fault)
+            if fault is not None:
+                self.faults.append(fault)
+            return None
+        cmd = self.bus.decode(d, Command)
+        if cmd is None or k is None or cmd.k != k:
+            return None
+        if d.key.rsplit("/", 1)[-1] != str(cmd.agent):
+            self.bus.drops.add(d.key, "wrong-sender")
+            return None
+        return cmd
+
+    def _apply_faults(self) -> list[Fault]:
+        """Faults received during this tick, stamped with the tick they apply from."""
+        stamped = []
+        for f in self.faults:
+            event = None
+            if f.kind in ("door-close", "door-open") and f.door is not None:
+                event = ChangeEvent(self.world.t, f.kind, door=f.door)
+            elif f.kind == "obstacle" and f.rect is not None:
+                event = ChangeEvent(self.world.t, "obstacle", rect=f.rect)
+            try:
+                self.world.inject(f.kind, fault_detail(f), event)
+            except ValueError as exc:
+                log.warning("fault %s ignored: %s", f.kind, exc)
+                continue
+            stamped.append(f.model_copy(update={"k": self.world.k + 1}))
+        self.faults = []
+        return stamped
+
+    # -- publications ------------------------------------------------------------------
+    def _publish_map(self) -> None:
+        self.map_bytes = encode(snapshot(self.world))
+        self.map_bytes_version = self.world.map_version
+        self.bus.publish(self.keys.map(), self.map_bytes)
+
+    def _publish_state(self, stalled: list[int]) -> None:
+        w = self.world
+        state = WorldState(
+            k=w.k,
+            t=w.t,
+            max_ticks=self.config.max_ticks,
+            poses=[{"agent": i, "x": p[0], "y": p[1]} for i, p in sorted(w.positions.items())],
+            status=dict(w.status),
+            stalled=stalled,
+            dead=sorted(self.dead),
+            map_version=w.map_version,
+            distance_m=w.travelled,
+            groups=w.metrics.groups_final,
+            outcome=w.outcome,
+        )
+        self.bus.publish(self.keys.state(), encode(state))
