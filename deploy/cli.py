@@ -69,6 +69,8 @@ def cmd_run(args) -> int:
                 latency=args.latency,
                 bandwidth=args.bandwidth,
                 realtime=args.realtime,
+                run=args.run,
+                record=Path(args.record) if args.record else None,
             )
             try:
                 result = launch(config, options, progress=prog, trace=trace)
@@ -179,6 +181,70 @@ def _add_radio_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bandwidth", type=int, default=None, help="payload bytes per sender and tick")
 
 
+INJECT_FORMS = [
+    ("door-close", [("door", str)], "close a door (its name in the world file)"),
+    ("door-open", [("door", str)], "open a door"),
+    ("obstacle", [("x", float), ("y", float), ("w", float), ("h", float)], "drop an obstacle (m)"),
+    ("link-loss", [("p", float)], "every link loses frames with probability P"),
+    ("jam", [("x", float), ("y", float), ("r", float)], "jam the radio within R m of (X, Y)"),
+    ("partition", [("sides", str)], "split the radio, e.g. 0,1,2/3,4,-1 (-1 = base)"),
+    ("radio-off", [("agent", int)], "switch one node's radio off"),
+    ("radio-on", [("agent", int)], "switch it back on"),
+    ("radio-clear", [], "lift every radio fault"),
+    ("agent-kill", [("agent", int)], "the agent's process dies (SIGKILL)"),
+    ("agent-freeze", [("agent", int), ("seconds", float)], "the agent's process stops answering"),
+]
+
+
+def _fault_of(args):
+    from deploy.inject import parse_sides
+    from protocol.messages import Fault
+
+    kind = args.fault
+    fields = {
+        "door-close": lambda: {"door": args.door},
+        "door-open": lambda: {"door": args.door},
+        "obstacle": lambda: {"rect": (args.x, args.y, args.w, args.h)},
+        "link-loss": lambda: {"p": args.p},
+        "jam": lambda: {"zone": (args.x, args.y, args.r)},
+        "partition": lambda: {"sides": parse_sides(args.sides)},
+        "agent-freeze": lambda: {"agent": args.agent, "seconds": args.seconds},
+    }.get(kind, lambda: {"agent": args.agent} if hasattr(args, "agent") else {})()
+    return Fault(kind=kind, **fields)
+
+
+def cmd_inject(args) -> int:
+    from deploy.inject import InjectError, inject
+
+    fault = _fault_of(args)
+    try:
+        inject(_connect(args), args.run, [fault])
+    except InjectError as exc:
+        raise UserError(str(exc)) from None
+    print(f"injected {fault.kind} into run {args.run!r}", file=sys.stderr)
+    return 0
+
+
+def cmd_faults_run(args) -> int:
+    from deploy.faults import load_timeline
+    from deploy.inject import InjectError, run_timeline
+
+    timeline = load_timeline(args.timeline)
+    try:
+        sent = run_timeline(_connect(args), args.run, timeline)
+    except InjectError as exc:
+        raise UserError(str(exc)) from None
+    print(f"sent {sent} of {len(timeline)} faults", file=sys.stderr)
+    return 0 if sent == len(timeline) else 1
+
+
+def cmd_monitor(args) -> int:
+    from deploy.monitor import run_monitor
+
+    record = Path(args.record) if args.record else None
+    return run_monitor(_connect(args), args.run, record=record, plain=args.plain, duration=args.duration)
+
+
 def cmd_scenario_export(args) -> int:
     from deploy.export import export_npz
 
@@ -191,7 +257,11 @@ def cmd_scenario_export(args) -> int:
 def cmd_plot(args) -> int:
     from deploy.report import plot_run_dir, plot_seed
 
-    if args.run:
+    if args.from_:
+        from deploy.recording import plot_recording
+
+        out = plot_recording(Path(args.from_), Path(args.out) if args.out else None)
+    elif args.run:
         out = plot_run_dir(Path(args.run), Path(args.out) if args.out else None)
     else:
         config = _config(args)
@@ -230,6 +300,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write result, scenario, figure (and process logs) here")
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"router endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--faults", metavar="TIMELINE.yaml", help="run this fault timeline during the trial")
+    p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
+    p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")
     _add_radio_args(p)
     p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock at FACTOR")
     p.set_defaults(func=cmd_run)
@@ -264,6 +336,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_node_args(p)
     p.set_defaults(func=cmd_base)
 
+    p = sub.add_parser("monitor", help="attach to a running system and show it live")
+    _add_node_args(p)
+    p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
+    p.add_argument("--plain", action="store_true", help="one line per tick instead of the live view")
+    p.add_argument("--duration", type=float, metavar="S", help="detach after S seconds")
+    p.set_defaults(func=cmd_monitor)
+
+    p = sub.add_parser("inject", help="inject a fault into a running system")
+    _add_node_args(p)
+    isub = p.add_subparsers(dest="fault", required=True)
+    for kind, metavars, helptext in INJECT_FORMS:
+        f = isub.add_parser(kind, help=helptext)
+        for name, typ in metavars:
+            f.add_argument(name, type=typ)
+    p.set_defaults(func=cmd_inject)
+
+    p = sub.add_parser("faults", help="fault timelines")
+    fsub = p.add_subparsers(dest="faults_command", required=True)
+    f = fsub.add_parser("run", help="send a timeline's faults to a running system at their times")
+    f.add_argument("timeline", metavar="TIMELINE.yaml")
+    _add_node_args(f)
+    f.set_defaults(func=cmd_faults_run)
+
     p = sub.add_parser("scenario", help="scenario files")
     ssub = p.add_subparsers(dest="scenario_command", required=True)
     e = ssub.add_parser("export", help="write a trial's prior and true maps, base, goal and team as .npz")
@@ -277,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--strategy", choices=STRATEGIES, default="pred", help="full, search or pred (default pred)"
     )
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
+    p.add_argument("--from", dest="from_", metavar="FILE.mcap", help="draw a trial from a recording")
     p.add_argument("--out", metavar="FILE.png")
     p.set_defaults(func=cmd_plot)
 

@@ -2,8 +2,20 @@
 
 from __future__ import annotations
 
+from deploy.recording import RecordingError
 from deploy.trials import TrialError
+from protocol.session import SessionError
+from world_sim.node import StartupError
 from world_sim.scenario import ScenarioError
 from world_sim.worldfile import WorldFileError
 
-USER_ERRORS: tuple[type[Exception], ...] = (TrialError, ScenarioError, WorldFileError, FileNotFoundError)
+USER_ERRORS: tuple[type[Exception], ...] = (
+    TrialError,
+    ScenarioError,
+    WorldFileError,
+    FileNotFoundError,
+    SessionError,
+    RecordingError,
+    StartupError,
+    TimeoutError,
+)

@@ -45,6 +45,8 @@ class LaunchOptions:
     deadline_s: float = 10.0
     realtime: float | None = None
     startup_s: float = 90.0
+    run: str = "default"  # the run id keys are scoped by (one router per run, so no clash)
+    record: Path | None = None  # write every sample of the run to this MCAP file
 
 
 @dataclass
@@ -124,7 +126,7 @@ def launch(
     scenario_file, config_file = run_dir / "scenario.relink", run_dir / "config.json"
     scenario.save(scenario_file)
     config_file.write_text(config.model_dump_json(indent=2))
-    run_id = f"r{os.getpid()}-{config.seed}"
+    run_id = options.run
     keys = Keys(run_id)
     ep = options.listen
     common = ["--run", run_id, "--connect", ep]
@@ -140,8 +142,11 @@ def launch(
         except SessionError as exc:
             raise LaunchError(str(exc)) from None
         with bus:
-            bus.subscribe(keys.end(), "end")
-            bus.subscribe(keys.state(), "state")
+            if options.record is not None:
+                bus.subscribe(keys.all(), "any")
+            else:
+                bus.subscribe(keys.end(), "any")
+                bus.subscribe(keys.state(), "any")
             world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
             world_args += ["--deadline", str(options.deadline_s), "--startup", str(options.startup_s)]
             if options.realtime:
@@ -175,33 +180,49 @@ def _supervise(
 ) -> TrialResult:
     sent = 0
     timeline = list(options.timeline)
-    while True:
-        d = bus.recv(timeout=0.25)
-        if d is not None and d.tag == "end":
-            end = bus.decode(d, TrialEnd)
-            if end is not None:
-                return end.result
-        if d is not None and d.tag == "state":
-            state = bus.decode(d, WorldState)
-            if state is not None:
-                if progress is not None:
-                    progress(state.k, state.max_ticks)
-                if trace is not None:
-                    trace.positions.append([(p.x, p.y) for p in state.poses])
-                    trace.status = dict(state.status)
-                now = due(timeline, sent, state.t)
-                for _, fault in timeline[sent:now]:
-                    bus.publish(keys.ctl("fault"), encode(fault))
-                sent = now
-        dead = sup.failed()
-        if dead is not None:
-            time.sleep(0.5)  # the world may have ended the trial and the end be on its way
-            d = bus.recv(timeout=0.5)
-            while d is not None:
-                if d.tag == "end" and (end := bus.decode(d, TrialEnd)) is not None:
+    recorder = None
+    if options.record is not None:
+        from deploy.recording import Recorder
+
+        recorder = Recorder(options.record)
+        mission = None
+        while mission is None and sup.failed() is None:
+            mission = bus.fetch(keys.mission(), timeout=1.0)
+        if mission is not None:
+            recorder.write(keys.mission(), mission, time.time_ns())
+    try:
+        while True:
+            d = bus.recv(timeout=0.25)
+            if d is not None and recorder is not None:
+                recorder.write(d.key, d.payload, time.time_ns())
+            if d is not None and d.key == keys.end():
+                end = bus.decode(d, TrialEnd)
+                if end is not None:
                     return end.result
-                d = bus.recv(timeout=0.1)
-            code = dead.proc.returncode
-            how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
-            where = f" (logs in {sup.log_dir})"
-            raise LaunchError(f"{dead.name} {how} before the trial ended{where}:\n{log_tail(dead.log)}")
+            if d is not None and d.key == keys.state():
+                state = bus.decode(d, WorldState)
+                if state is not None:
+                    if progress is not None:
+                        progress(state.k, state.max_ticks)
+                    if trace is not None:
+                        trace.positions.append([(p.x, p.y) for p in state.poses])
+                        trace.status = dict(state.status)
+                    now = due(timeline, sent, state.t)
+                    for _, fault in timeline[sent:now]:
+                        bus.publish(keys.ctl("fault"), encode(fault))
+                    sent = now
+            dead = sup.failed()
+            if dead is not None:
+                time.sleep(0.5)  # the world may have ended the trial and the end be on its way
+                d = bus.recv(timeout=0.5)
+                while d is not None:
+                    if d.key == keys.end() and (end := bus.decode(d, TrialEnd)) is not None:
+                        return end.result
+                    d = bus.recv(timeout=0.1)
+                code = dead.proc.returncode
+                how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
+                where = f" (logs in {sup.log_dir})"
+                raise LaunchError(f"{dead.name} {how} before the trial ended{where}:\n{log_tail(dead.log)}")
+    finally:
+        if recorder is not None:
+            recorder.close()

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from protocol.config import RunConfig
+from protocol.grid import OccupancyGrid
 from protocol.results import TrialResult
 from world_sim.scenario import Scenario
 
@@ -61,14 +62,25 @@ def plot_run_dir(run: Path, out: Path | None) -> Path:
 
 
 def draw_trial(scenario: Scenario, result: TrialResult, positions: np.ndarray, out: Path) -> Path:
+    w = scenario.world
+    return draw(w.prior, scenario.final_truth, w.base, w.goal, result, positions, out)
+
+
+def draw(
+    prior: OccupancyGrid,
+    truth: OccupancyGrid,
+    base: tuple[float, float],
+    goal: tuple[float, float],
+    result: TrialResult,
+    positions: np.ndarray,
+    out: Path,
+) -> Path:
     """Map, changes, trajectories and final chain, like the paper's Fig. 3."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    w = scenario.world
-    prior, truth = w.prior, scenario.final_truth
     ext = (prior.origin[0], prior.origin[0] + prior.width, prior.origin[1], prior.origin[1] + prior.height)
     img = np.ones((*prior.shape, 3))
     img[prior.occupied & truth.occupied] = (0.15, 0.15, 0.15)
@@ -84,11 +96,11 @@ def draw_trial(scenario: Scenario, result: TrialResult, positions: np.ndarray, o
             ax.plot(p[0, 0], p[0, 1], "o", color=cmap(i % 10), ms=5)
             ax.plot(p[-1, 0], p[-1, 1], "s", color=cmap(i % 10), ms=6, mec="k")
     if result.chain:
-        xs = [w.base[0]] + [c.x for c in result.chain]
-        ys = [w.base[1]] + [c.y for c in result.chain]
+        xs = [base[0]] + [c.x for c in result.chain]
+        ys = [base[1]] + [c.y for c in result.chain]
         ax.plot(xs, ys, "-", color="red", lw=2.5, alpha=0.8, label="final chain")
-    ax.plot(*w.base, "^", color="navy", ms=12, label="base")
-    ax.plot(*w.goal, "*", color="gold", mec="k", ms=16, label="goal")
+    ax.plot(*base, "^", color="navy", ms=12, label="base")
+    ax.plot(*goal, "*", color="gold", mec="k", ms=16, label="goal")
     t = "-" if result.mission_time_s is None else f"{result.mission_time_s:.1f} s"
     ax.set_title(
         f"{result.strategy}, seed {result.seed}: {result.status} (mission {t}, {result.distance_m:.0f} m)"
