@@ -11,7 +11,13 @@ from protocol.config import STRATEGIES, RunConfig, TeamConfig
 from protocol.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
-_OPTIONS = {"n_agents": "--agents", "seed": "--seed", "strategy": "--strategy", "map": "--map"}
+_OPTIONS = {
+    "n_agents": "--agents",
+    "seed": "--seed",
+    "strategy": "--strategy",
+    "map": "--map",
+    "time_limit": "--time-limit",
+}
 
 
 class UserError(Exception):
@@ -31,6 +37,7 @@ def _config(args) -> RunConfig:
         goal=goal,
         team=team,
         cycle_fix=not getattr(args, "no_cycle_fix", False),
+        **({"time_limit": args.time_limit} if getattr(args, "time_limit", None) else {}),
     )
 
 
@@ -40,6 +47,7 @@ def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agents", type=int, default=None, help="team size (default 7)")
     p.add_argument("--base", type=float, nargs=2, metavar=("X", "Y"), help="base station (m)")
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="team goal (m)")
+    p.add_argument("--time-limit", type=float, metavar="S", help="end the trial as a timeout after S s (600)")
     p.add_argument(
         "--no-cycle-fix",
         action="store_true",

@@ -1,0 +1,251 @@
+"""The distributed system end to end: every process a real OS process over Zenoh on loopback
+(a free port per test, no multicast scouting), against the in-process reference."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from deploy.recording import read_recording
+from protocol.codec import decode
+from protocol.comms import BASE, comm_graph
+from protocol.messages import LinkGraph, MapSnapshot, Tick
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def relink(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
+
+
+def start(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "deploy.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+
+
+def processes_of(marker: str) -> list[int]:
+    """Pids of live processes with this argument (every child of a run names its endpoint)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+            state = (entry / "stat").read_text().split()[2]
+        except OSError:
+            continue
+        if marker.encode() in argv and state != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
+def without_wall(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k != "wall_s"}
+
+
+@pytest.mark.parametrize("strategy, seed", [("full", 8), ("pred", 8), ("search", 75)])
+def test_distributed_run_equals_the_in_process_run(strategy, seed, tmp_path):
+    ep = free_endpoint()
+    dist = relink("run", "--seed", str(seed), "--strategy", strategy, "--json", "--listen", ep)
+    assert dist.returncode == 0, dist.stderr
+    inproc = relink("run", "--inproc", "--seed", str(seed), "--strategy", strategy, "--json")
+    assert inproc.returncode == 0, inproc.stderr
+    a, b = json.loads(dist.stdout), json.loads(inproc.stdout)
+    assert without_wall(a) == without_wall(b)
+    assert a["ticks"] > 1
+
+
+def test_recording_plays_back_into_the_same_figure(tmp_path):
+    ep, run_dir, rec = free_endpoint(), tmp_path / "run", tmp_path / "trial.mcap"
+    p = relink(
+        "run",
+        "--seed",
+        "8",
+        "--strategy",
+        "full",
+        "--listen",
+        ep,
+        "--out",
+        str(run_dir),
+        "--record",
+        str(rec),
+    )
+    assert p.returncode == 0, p.stderr
+    assert (run_dir / "logs" / "world.log").exists() and (run_dir / "logs" / "agent-6.log").exists()
+    a, b = tmp_path / "from-recording.png", tmp_path / "from-run.png"
+    assert relink("plot", "--from", str(rec), "--out", str(a)).returncode == 0
+    assert relink("plot", "--run", str(run_dir), "--out", str(b)).returncode == 0
+    assert a.read_bytes() == b.read_bytes()
+    play = read_recording(rec)
+    result = json.loads((run_dir / "result.json").read_text())
+    # the world cannot judge `solvable` (that needs the planner): the launcher adds it
+    assert play.result.model_dump(exclude={"wall_s"}) == without_wall(result) | {"faults": [], "solvable": None}
+    assert play.positions.shape == (result["ticks"] + 1, 7, 2)
+
+
+def _linking_door(seed: int) -> str | None:
+    """An open door of this trial whose closing cuts a radio link at the start."""
+    from deploy.inproc import trial_world
+    from deploy.trials import generate
+    from protocol.config import RunConfig
+    from world_sim.scenario import MapState
+
+    config = RunConfig(seed=seed, strategy="full")
+    sc = generate(trial_world(config), config)
+    positions = {i: p for i, p in enumerate(sc.agents)} | {BASE: sc.world.base}
+    state = sc.initial_state
+    for ev in sc.events:
+        state = state.apply(ev)
+    before = comm_graph(sc.grid_of(state), positions, config.team.c_range)
+    for name, is_open in sorted(state.door_open.items()):
+        if is_open:
+            shut = MapState({**state.door_open, name: False}, state.obstacles)
+            if comm_graph(sc.grid_of(shut), positions, config.team.c_range) != before:
+                return name
+    return None
+
+
+def test_door_close_changes_what_the_radio_lets_through(tmp_path):
+    seed = next(s for s in range(8, 30) if _linking_door(s) is not None)
+    door = _linking_door(seed)
+    timeline = tmp_path / "faults.yaml"
+    timeline.write_text(f"faults:\n  - {{t: 0.0, kind: door-close, door: {door}}}\n")
+    ep, rec = free_endpoint(), tmp_path / "trial.mcap"
+    p = relink(
+        "run", "--seed", str(seed), "--strategy", "pred", "--listen", ep, "--faults", str(timeline),
+        "--record", str(rec), "--json", "--time-limit", "6",
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    result = json.loads(p.stdout)
+    assert [(f["kind"], f["detail"]) for f in result["faults"]] == [("door-close", f"door={door}")]
+
+    from mcap.reader import make_reader
+
+    from protocol.bootstrap import grid_of
+
+    ticks, links, maps = {}, {}, {}
+    with open(rec, "rb") as fh:
+        for _, ch, msg in make_reader(fh).iter_messages():
+            if ch.topic.endswith("/sim/tick"):
+                t = decode(msg.data, Tick)
+                ticks[t.k] = t
+            elif ch.topic.endswith("/radio/links"):
+                g = decode(msg.data, LinkGraph)
+                links[g.k] = g
+            elif ch.topic.endswith("/sim/map"):
+                m = decode(msg.data, MapSnapshot)
+                maps[m.version] = grid_of(m)
+    assert len(maps) == 2, "the door's closing publishes a new true map"
+    before, after = sorted(maps)
+    base = read_recording(rec).base
+    cut = 0
+    assert len(links) >= 25
+    for k, g in sorted(links.items()):
+        t = ticks[k]
+        pos = {a.agent: (a.x, a.y) for a in t.poses} | {BASE: base}
+        adj = comm_graph(maps[t.map_version], pos, 30.0)
+        assert g.edges == sorted((a, b) for a in adj for b in adj[a] if a < b)  # the map of this tick
+        if t.map_version == after:
+            cut += adj != comm_graph(maps[before], pos, 30.0)
+    assert cut > 0  # and with the door open some of them would have heard each other
+
+
+def test_door_close_cuts_a_link_in_the_radio_core():
+    """The radio filters on the map it is given: closing a door between two nodes cuts them."""
+    from deploy.inproc import trial_world
+    from deploy.trials import generate
+    from protocol.config import RunConfig
+    from protocol.messages import Frame
+    from radio.model import Radio
+    from world_sim.world import World
+
+    seed = next(s for s in range(8, 30) if _linking_door(s) is not None)
+    door = _linking_door(seed)
+    config = RunConfig(seed=seed, strategy="pred")
+    sc = generate(trial_world(config), config)
+    world = World(sc, config)
+    world.reset()
+    positions = dict(world.positions) | {BASE: sc.world.base}
+    frames = [Frame(src=n, seq=0, k=0, payload=b"x") for n in positions]
+    radio = Radio(config.team.c_range)
+    before, _ = radio.step(1, frames, positions, world.truth)
+    from world_sim.scenario import ChangeEvent
+
+    world.inject("door-close", f"door={door}", ChangeEvent(0.0, "door-close", door=door))
+    world.step({})
+    after, graph = radio.step(2, frames, positions, world.truth)
+    heard = {n: {f.src for f in v} for n, v in before.items()}
+    heard_after = {n: {f.src for f in v} for n, v in after.items()}
+    assert heard != heard_after
+    assert all(heard_after[n] <= heard[n] for n in heard)  # closing a door only takes links away
+    assert world.result(seed, "pred", None, 0.0).faults[0].kind == "door-close"
+    assert graph.edges == sorted((a, b) for a in heard_after for b in heard_after[a] if a < b)
+
+
+def test_monitor_sees_the_ticks_and_agents_of_a_running_system():
+    ep = free_endpoint()
+    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--realtime", "10", "--json")
+    try:
+        mon = relink("monitor", "--connect", ep, "--plain", "--duration", "60", timeout=120)
+        out, err = run.communicate(timeout=120)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 0, err
+    lines = [ln for ln in mon.stdout.splitlines() if ln.startswith("tick ")]
+    assert len(lines) > 20, mon.stdout + mon.stderr
+    ks = [int(ln.split()[1]) for ln in lines]
+    assert ks == sorted(ks) and len(set(ks)) == len(ks)
+    assert all(" agents 7 " in ln for ln in lines)
+    assert ks[-1] == json.loads(out)["ticks"]
+    assert "SUCCESS" in mon.stdout  # the monitor printed the result it saw on sim/end
+
+
+def test_killing_a_child_ends_the_run_with_a_message_and_no_leftover(tmp_path):
+    ep, logs = free_endpoint(), tmp_path / "out"
+    run = start(
+        "run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--realtime", "1", "--out", str(logs)
+    )
+    try:
+        world_log = logs / "logs" / "world.log"
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and "tick 0" not in (
+            world_log.read_text() if world_log.exists() else ""
+        ):
+            time.sleep(0.2)
+        assert "tick 0" in world_log.read_text()
+        victim = [p for p in processes_of(ep) if b"--id\x003\x00" in Path(f"/proc/{p}/cmdline").read_bytes()]
+        assert len(victim) == 1
+        os.kill(victim[0], signal.SIGKILL)
+        _, err = run.communicate(timeout=60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 2
+    assert "agent-3 was killed by signal 9 before the trial ended" in err
+    assert "Traceback" not in err
+    deadline = time.monotonic() + 10
+    while processes_of(ep) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert processes_of(ep) == []
