@@ -66,8 +66,9 @@ class Fault(Message):
 
 
 class Tick(Message):
-    """Start of tick k: true poses, the true map's version, and how many frames each agent
-    sent during tick k-1 (so the radio knows when it holds them all)."""
+    """Start of tick k: true poses, the true map's version, how many frames each node (the
+    base as -1) sent during tick k-1, so the radio knows when it holds them all, and the
+    injected faults that apply from tick k."""
 
     TYPE: ClassVar[str] = "tick"
     k: int = Field(ge=0)

@@ -114,3 +114,23 @@ def test_run_ids_outside_the_alphabet_raise(run):
     else:
         with pytest.raises(ValueError):
             Keys(run)
+
+
+def test_protocol_md_tables_are_generated_from_the_models():
+    """PROTOCOL.md is what a client in another language is written from: it must match the wire."""
+    from deploy.protocol_doc import DOC, render
+
+    text = DOC.read_text()
+    assert render(text) == text, "PROTOCOL.md is stale: run `python -m deploy.protocol_doc`"
+
+
+def test_protocol_md_names_every_key():
+    from deploy.protocol_doc import DOC
+
+    text = DOC.read_text().replace("relink/<run>/", "relink/RUN/")
+    k = Keys("RUN")
+    for key in (k.tick(), k.obs("<agent>"), k.cmd("<node>"), k.state(), k.map(), k.mission(), k.end()):
+        assert f"`{key}`" in text
+    for key in (k.radio_tx("<node>"), k.radio_rx("<node>"), k.radio_links(), k.agent_status("<agent>")):
+        assert f"`{key}`" in text
+    assert f"`{k.ctl('fault')}`" in text and f"`{k.alive('<role>', '<id>')}`" in text
