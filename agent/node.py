@@ -101,7 +101,7 @@ class AgentNode:
 
     def _step_ready(self) -> None:
         ready = sorted(k for k in self.rx if self.me == BASE or k in self.obs)
-        for k in ready:
+        for k in ready[-1:]:  # after a stall only the newest tick matters; older ones are past
             rx = self.rx.pop(k)
             t0 = time.perf_counter()
             if self.me == BASE:
@@ -120,6 +120,8 @@ class AgentNode:
                 self._telemetry(cmd, (time.perf_counter() - t0) * 1000.0)
             for stale in [j for j in self.obs if j < k]:
                 del self.obs[stale]
+            for stale in [j for j in self.rx if j < k]:
+                del self.rx[stale]
 
     def _telemetry(self, cmd: Command, step_ms: float) -> None:
         b = self.brain

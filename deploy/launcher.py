@@ -62,6 +62,7 @@ class Supervisor:
 
     log_dir: Path
     children: list[Child] = field(default_factory=list)
+    expected: set[str] = field(default_factory=set)
 
     def start(self, name: str, args: Sequence[str]) -> Child:
         log = self.log_dir / f"{name}.log"
@@ -77,8 +78,14 @@ class Supervisor:
         self.children.append(child)
         return child
 
+    def expect_death(self, name: str) -> None:
+        """A child that is meant to die (an injected agent-kill): its end is not a failure."""
+        self.expected.add(name)
+
     def failed(self) -> Child | None:
-        return next((c for c in self.children if c.proc.poll() is not None), None)
+        return next(
+            (c for c in self.children if c.proc.poll() is not None and c.name not in self.expected), None
+        )
 
     def stop(self, grace_s: float = 5.0, last: str = "router") -> None:
         """Give the children `grace_s` to exit on their own (they do on `sim/end`), then
@@ -145,8 +152,8 @@ def launch(
             if options.record is not None:
                 bus.subscribe(keys.all(), "any")
             else:
-                bus.subscribe(keys.end(), "any")
-                bus.subscribe(keys.state(), "any")
+                for key in (keys.end(), keys.state(), keys.ctl("fault")):
+                    bus.subscribe(key, "any")
             world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
             world_args += ["--deadline", str(options.deadline_s), "--startup", str(options.startup_s)]
             if options.realtime:
@@ -199,6 +206,10 @@ def _supervise(
                 end = bus.decode(d, TrialEnd)
                 if end is not None:
                     return end.result
+            if d is not None and d.key == keys.ctl("fault"):
+                fault = bus.decode(d, Fault)
+                if fault is not None and fault.kind == "agent-kill":
+                    sup.expect_death(f"agent-{fault.agent}")
             if d is not None and d.key == keys.state():
                 state = bus.decode(d, WorldState)
                 if state is not None:

@@ -249,3 +249,19 @@ def test_killing_a_child_ends_the_run_with_a_message_and_no_leftover(tmp_path):
     while processes_of(ep) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert processes_of(ep) == []
+
+
+def test_an_injected_agent_kill_leaves_the_run_going_without_it(tmp_path):
+    timeline = tmp_path / "faults.yaml"
+    timeline.write_text("faults:\n  - {t: 2.0, kind: agent-kill, agent: 3}\n")
+    ep = free_endpoint()
+    p = relink(
+        "run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--faults", str(timeline), "--json",
+        "--time-limit", "8",
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    result = json.loads(p.stdout)
+    kinds = [f["kind"] for f in result["faults"]]
+    assert kinds[0] == "agent-kill" and "agent-dead" in kinds and "radio-off" in kinds
+    assert result["ticks"] == 40 and result["status"] == "timeout"
+    assert processes_of(ep) == []

@@ -156,9 +156,11 @@ class WorldNode:
             else:
                 self.alive.discard(who)
                 role, _, ident = who.partition("/")
-                if role == "agent" and ident.lstrip("-").isdigit():
+                if role == "agent" and ident.isdigit() and int(ident) not in self.dead:
                     self.dead.add(int(ident))
-                    log.warning("agent %s is gone (liveliness lost)", ident)
+                    log.warning("agent %s is gone (liveliness lost): it stays where it is, radio off", ident)
+                    self.world.inject("agent-dead", f"agent={ident}")
+                    self._take_fault(Fault(kind="radio-off", agent=int(ident)))
             return None
         if d.tag == "stop":
             self.stopped = "stopped by operator"
@@ -166,7 +168,7 @@ class WorldNode:
         if d.tag == "fault":
             fault = self.bus.decode(d, Fault)
             if fault is not None:
-                self.faults.append(fault)
+                self._take_fault(fault)
             return None
         cmd = self.bus.decode(d, Command)
         if cmd is None or k is None or cmd.k != k:
@@ -176,21 +178,24 @@ class WorldNode:
             return None
         return cmd
 
+    def _take_fault(self, f: Fault) -> None:
+        """Record a fault as it arrives; it applies from the next tick (map faults change the
+        truth in the next step, the others reach the radio in the next Tick)."""
+        event = None
+        if f.kind in ("door-close", "door-open") and f.door is not None:
+            event = ChangeEvent(self.world.t, f.kind, door=f.door)
+        elif f.kind == "obstacle" and f.rect is not None:
+            event = ChangeEvent(self.world.t, "obstacle", rect=f.rect)
+        try:
+            self.world.inject(f.kind, fault_detail(f), event)
+        except ValueError as exc:
+            log.warning("fault %s ignored: %s", f.kind, exc)
+            return
+        self.faults.append(f)
+
     def _apply_faults(self) -> list[Fault]:
-        """Faults received during this tick, stamped with the tick they apply from."""
-        stamped = []
-        for f in self.faults:
-            event = None
-            if f.kind in ("door-close", "door-open") and f.door is not None:
-                event = ChangeEvent(self.world.t, f.kind, door=f.door)
-            elif f.kind == "obstacle" and f.rect is not None:
-                event = ChangeEvent(self.world.t, "obstacle", rect=f.rect)
-            try:
-                self.world.inject(f.kind, fault_detail(f), event)
-            except ValueError as exc:
-                log.warning("fault %s ignored: %s", f.kind, exc)
-                continue
-            stamped.append(f.model_copy(update={"k": self.world.k + 1}))
+        """The faults of this tick, stamped with the tick they apply from."""
+        stamped = [f.model_copy(update={"k": self.world.k + 1}) for f in self.faults]
         self.faults = []
         return stamped
 
