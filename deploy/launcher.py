@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,7 +23,7 @@ from pathlib import Path
 from deploy.faults import due
 from deploy.inproc import Trace, trial_world
 from deploy.trials import generate, solvable
-from protocol.bus import Bus
+from protocol.bus import SUPERVISED_ENV, Bus
 from protocol.codec import encode
 from protocol.config import RunConfig
 from protocol.keys import Keys
@@ -72,7 +74,7 @@ class Supervisor:
                 stdout=fh,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                env={**os.environ, "PYTHONUNBUFFERED": "1", SUPERVISED_ENV: str(os.getpid())},
             )
         child = Child(name, proc, log)
         self.children.append(child)
@@ -111,6 +113,10 @@ def _wait_or(proc: subprocess.Popen, timeout: float, then: Callable[[], None]) -
         then()
 
 
+def _terminated(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def log_tail(path: Path, lines: int = 6) -> str:
     try:
         text = path.read_text(errors="replace").strip().splitlines()
@@ -126,6 +132,8 @@ def launch(
     trace: Trace | None = None,
 ) -> TrialResult:
     start = time.perf_counter()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)  # a plain `kill` cleans up like Ctrl-C
     scenario = generate(trial_world(config), config)
     keep_dir = options.out is not None
     run_dir = Path(options.out) if keep_dir else Path(tempfile.mkdtemp(prefix="relink-run-"))

@@ -8,7 +8,9 @@ core single-threaded and the order of work explicit.
 from __future__ import annotations
 
 import logging
+import os
 import queue
+import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,6 +24,7 @@ from protocol.session import open_session
 
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("relink.bus")
+SUPERVISED_ENV = "RELINK_LAUNCHER_PID"  # set by the launcher for its children
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,7 @@ class Bus:
         self.drops = Drops(name)
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._entities: list = []
+        self._parent = os.getppid() if os.environ.get(SUPERVISED_ENV) == str(os.getppid()) else None
 
     # -- receiving ---------------------------------------------------------------------
     def subscribe(self, key: str, tag: str) -> None:
@@ -83,10 +87,18 @@ class Bus:
         self._entities.append(self.session.liveliness().declare_subscriber(key, on_change, history=True))
 
     def recv(self, timeout: float | None) -> Delivery | None:
-        try:
-            return self.inbox.get(timeout=timeout)
-        except queue.Empty:
-            return None
+        """The next delivery, or None after `timeout` s. A process the launcher supervises
+        exits here once its launcher is gone, so no child outlives a killed launcher."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = 1.0 if deadline is None else min(1.0, deadline - time.monotonic())
+            try:
+                return self.inbox.get(timeout=max(0.0, left))
+            except queue.Empty:
+                if self._parent is not None and os.getppid() != self._parent:
+                    raise SystemExit(f"{self.name}: the launcher is gone; exiting") from None
+                if deadline is not None and time.monotonic() >= deadline:
+                    return None
 
     def decode(self, delivery: Delivery, expected: type[M]) -> M | None:
         """The message, or None after counting the drop against the key it came on."""

@@ -54,5 +54,6 @@ def open_session(
         except zenoh.ZError as exc:
             if time.monotonic() >= deadline:
                 where = ", ".join((*connect, *listen)) or "(no endpoint)"
-                raise SessionError(f"cannot open a zenoh {mode} session on {where}: {exc}") from None
+                why = str(exc).split(" at /")[0].rstrip(". ")  # drop the Rust source location
+                raise SessionError(f"cannot open a zenoh {mode} session on {where}: {why}") from None
             time.sleep(0.2)
