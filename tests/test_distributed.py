@@ -100,7 +100,8 @@ def test_recording_plays_back_into_the_same_figure(tmp_path):
     play = read_recording(rec)
     result = json.loads((run_dir / "result.json").read_text())
     # the world cannot judge `solvable` (that needs the planner): the launcher adds it
-    assert play.result.model_dump(exclude={"wall_s"}) == without_wall(result) | {"faults": [], "solvable": None}
+    expected = without_wall(result) | {"faults": [], "solvable": None}
+    assert play.result.model_dump(exclude={"wall_s"}) == expected
     assert play.positions.shape == (result["ticks"] + 1, 7, 2)
 
 
@@ -205,21 +206,24 @@ def test_door_close_cuts_a_link_in_the_radio_core():
 
 def test_monitor_sees_the_ticks_and_agents_of_a_running_system():
     ep = free_endpoint()
-    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--realtime", "10", "--json")
+    mon = start("monitor", "--connect", ep, "--plain", "--duration", "90")  # waits for the router
+    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--json")
     try:
-        mon = relink("monitor", "--connect", ep, "--plain", "--duration", "60", timeout=120)
         out, err = run.communicate(timeout=120)
+        mon_out, mon_err = mon.communicate(timeout=30)
     finally:
-        if run.poll() is None:
-            run.kill()
+        for p in (run, mon):
+            if p.poll() is None:
+                p.kill()
     assert run.returncode == 0, err
-    lines = [ln for ln in mon.stdout.splitlines() if ln.startswith("tick ")]
-    assert len(lines) > 20, mon.stdout + mon.stderr
+    lines = [ln for ln in mon_out.splitlines() if ln.startswith("tick ")]
+    assert len(lines) > 20, mon_out + mon_err
     ks = [int(ln.split()[1]) for ln in lines]
     assert ks == sorted(ks) and len(set(ks)) == len(ks)
     assert all(" agents 7 " in ln for ln in lines)
     assert ks[-1] == json.loads(out)["ticks"]
-    assert "SUCCESS" in mon.stdout  # the monitor printed the result it saw on sim/end
+    assert ks[0] == 0  # attached before the run started, it saw every tick
+    assert "SUCCESS" in mon_out  # the monitor printed the result it saw on sim/end
 
 
 def test_killing_a_child_ends_the_run_with_a_message_and_no_leftover(tmp_path):

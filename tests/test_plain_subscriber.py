@@ -50,7 +50,7 @@ def parse_ticks(out: str) -> list[dict[str, str]]:
 def test_plain_subscriber_follows_a_trial():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     run_cmd = [sys.executable, "-m", "deploy.cli", "run", "--seed", "8", "--strategy", "full"]
-    run_cmd += ["--listen", endpoint, "--realtime", "10", "--json"]
+    run_cmd += ["--listen", endpoint, "--json"]  # lockstep: the same run every time
     sub_cmd = [sys.executable, str(SCRIPT), "--connect", endpoint, "--duration", "100", "--retry", "15"]
     pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True, "start_new_session": True}
     procs = []
