@@ -13,7 +13,7 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from protocol.grid import OccupancyGrid
-from protocol.lidar import cast, seen_cells
+from protocol.lidar import angle_increment, angle_min, cast, seen_cells
 from protocol.messages import CellRecord
 
 Cell = tuple[int, int]
@@ -42,9 +42,15 @@ def as_records(stamps: Mapping[Cell, Stamp]) -> list[CellRecord]:
 class Belief:
     """What one node believes the map is. Mutable shell around the pure merge."""
 
-    def __init__(self, prior: OccupancyGrid) -> None:
+    def __init__(self, prior: OccupancyGrid, watch: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.prior = prior
         self.stamps: dict[Cell, Stamp] = {}
+        # cells worth a record even when seen as believed (doors: "looked at, still closed"
+        # is news for a team that must not take an unseen door for an open one)
+        self._watch = np.zeros(prior.shape, dtype=bool)
+        if watch is not None:
+            self._watch[watch] = True
+        self._watch_cells = np.argwhere(self._watch)
         self._grid: OccupancyGrid | None = prior
         self._digest: str | None = None
         # version vector: observer -> newest record time seen from it (held or superseded)
@@ -86,6 +92,8 @@ class Belief:
                 self.held[o] = t
             old = self.stamps.get((r, c))
             if old is None or st > old:
+                if old is None and self._watch[r, c]:
+                    self._watch[r, c] = False  # confirmed: no need to record it again
                 self.stamps[(r, c)] = st
                 self._by_observer.setdefault(o, []).append((t, (r, c)))
                 changed.append((r, c, st[2], st[0], st[1]))
@@ -116,7 +124,7 @@ class Belief:
         expected = cast(self.grid, x, y, len(ranges), range_max)
         differ = expected != np.asarray(ranges, dtype=np.float32)
         if not differ.any():
-            return []
+            return self.confirm(x, y, ranges, range_max, t, me)
         (fr, fc), (hr, hc) = seen_cells(self.prior, x, y, ranges, range_max, differ)
         occ = self.grid.occupied
         wrong_free = occ[fr, fc]  # seen free, believed occupied
@@ -128,4 +136,46 @@ class Belief:
         if wrong_occ.any():
             cells = np.unique(np.stack([hr[wrong_occ], hc[wrong_occ]], axis=1), axis=0)
             recs += [(int(r), int(c), True, t, me) for r, c in cells]
+        return self.merge(recs) + self.confirm(x, y, ranges, range_max, t, me)
+
+    def confirm(self, x: float, y: float, ranges: np.ndarray, range_max: float, t: float, me: int):
+        """Records for the watched cells a scan saw, whatever the belief says of them.
+
+        Only the beams pointing at a watched cell in range are examined."""
+        if not self._watch_cells.size:
+            return []
+        cells = self._watch_cells
+        pending = self._watch[cells[:, 0], cells[:, 1]]
+        if not pending.any():
+            self._watch_cells = cells[:0]
+            return []
+        cells = self._watch_cells = cells[pending]
+        g = self.prior
+        res = g.resolution
+        cx = g.origin[0] + (cells[:, 1] + 0.5) * res - x
+        cy = g.origin[1] + (cells[:, 0] + 0.5) * res - y
+        d = np.hypot(cx, cy)
+        near = d <= range_max + res
+        if not near.any():
+            return []
+        n = len(ranges)
+        inc = angle_increment(n)
+        centre = np.rint((np.arctan2(cy[near], cx[near]) - angle_min(n)) / inc).astype(np.int64)
+        half = np.ceil(res / np.maximum(d[near], res) / inc).astype(np.int64) + 1
+        beams = np.zeros(n, dtype=bool)
+        for k in range(int(half.max()) + 1):
+            sel = centre[half >= k]
+            beams[(sel + k) % n] = True
+            beams[(sel - k) % n] = True
+        (fr, fc), (hr, hc) = seen_cells(g, x, y, ranges, range_max, beams)
+        w = self._watch
+        recs: list[CellRecord] = []
+        free = w[fr, fc]
+        if free.any():
+            seen = np.unique(np.stack([fr[free], fc[free]], axis=1), axis=0)
+            recs += [(int(r), int(c), False, t, me) for r, c in seen]
+        hit = w[hr, hc]
+        if hit.any():
+            seen = np.unique(np.stack([hr[hit], hc[hit]], axis=1), axis=0)
+            recs += [(int(r), int(c), True, t, me) for r, c in seen]
         return self.merge(recs)

@@ -23,7 +23,7 @@ class NodeState:
     def __init__(self, me: int, mission: Mission) -> None:
         self.me = me
         self.mission = mission
-        self.belief = Belief(mission.prior)
+        self.belief = Belief(mission.prior, watch=self.door_cells())
         n = mission.n_agents
         self.poses: dict[int, tuple[float, float, float]] = {
             i: (float(p[0]), float(p[1]), 0.0) for i, p in enumerate(mission.start)
@@ -157,13 +157,17 @@ class NodeState:
         x, y, _ = self.poses[agent]
         return (x, y)
 
+    def each_door_cells(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The cells of each door of the building plan, door by door."""
+        if not hasattr(self, "_doors"):
+            grid = self.mission.prior
+            self._doors = [grid.rect_cells(*rect) for rect in self.mission.doors]
+        return self._doors
+
     def door_cells(self) -> tuple[np.ndarray, np.ndarray]:
-        grid = self.mission.prior
-        rows, cols = [], []
-        for rect in self.mission.doors:
-            r, c = grid.rect_cells(*rect)
-            rows.append(r)
-            cols.append(c)
+        doors = self.each_door_cells()
+        rows = [r for r, _ in doors]
+        cols = [c for _, c in doors]
         if not rows:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         return np.concatenate(rows), np.concatenate(cols)

@@ -129,3 +129,27 @@ def test_team_knowledge_merges_the_same_whatever_the_order():
         node.hear_all(RxBatch(k=5, agent=0, frames=frames))
         states.append((node.belief.digest, node.poses, node.held, node.missed))
     assert states[0] == states[1] == states[2]
+
+
+def walled_off_scene() -> Scenario:
+    """Fig. 2's wall with both doors shut: door A closes, door B stays closed. Nobody sees
+    it all at first: the group beyond the wall believes A open and B possibly open."""
+    scene = fig2_scene()
+    return Scenario(scene.world, (ChangeEvent(0.0, "door-close", "A"),), scene.agents, 0)
+
+
+@pytest.mark.parametrize("strategy", ["pred", "search"])
+def test_an_unsolvable_trial_ends_infeasible_once_every_agent_has_looked_or_been_told(strategy):
+    trace = Trace()
+    r = run_trial(fig2_config(strategy, time_limit=200.0), scenario=walled_off_scene(), trace=trace)
+    assert r.solvable is False and r.status == "infeasible"
+    assert set(trace.status.values()) <= {"infeasible", "trapped"}
+    # the far group came within sight of the wall (x = 40 m, lidar 30 m) before it concluded
+    far = np.asarray(trace.positions)[:, 3:, 0]
+    assert far.min() < 70.0 and r.ticks * 0.2 < 120.0
+
+
+def test_a_solvable_scene_is_never_concluded_infeasible_on_the_way():
+    trace = Trace()
+    r = run_trial(fig2_config("pred"), scenario=fig2_scene(), trace=trace)
+    assert r.status == "success"

@@ -39,6 +39,7 @@ from protocol.grid import OccupancyGrid
 from protocol.lidar import cast, seen_cells
 from protocol.messages import GroupPlan
 
+CONCLUDED = ("infeasible", "trapped")  # flags of agents that know there is no chain for them
 GOAL_MATCH = 1.0  # goals closer than this (m) are the same goal
 OVERDUE_SLACK = 10.0  # s after its predicted arrival an expected agent is looked for
 EARLY_INTERCEPT = True  # meet a target on its way (paper); False: where its path ends
@@ -57,6 +58,7 @@ class PredStrategy(Strategy):
         self.legs: list[Leg] = []
         self.leg_follower: PathFollower | None = None
         self.leg_key: tuple | None = None
+        self.leg_grid: OccupancyGrid = brain.belief.grid
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
         # the paper's cycle fix (end of Sect. 5): of two groups, only the one whose leader has
@@ -65,6 +67,8 @@ class PredStrategy(Strategy):
         self.early_intercept = EARLY_INTERCEPT
         self.abandoned: set[tuple[int, int]] = set()  # whole-team plans given up as stalled
         self._stalled_since: float | None = None
+        self._optimistic: tuple[tuple, OccupancyGrid] | None = None
+        self._no_chain: tuple[tuple, ChainPlan] | None = None
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
@@ -85,6 +89,8 @@ class PredStrategy(Strategy):
     def decide(self):
         b = self.brain
         group = self.group()
+        if self.no_chain():
+            return self.concluded(group)
         leader = min(group)
         plan = self.team_plan()
         if plan is None and leader != b.me:
@@ -103,10 +109,39 @@ class PredStrategy(Strategy):
             if status == "touring":
                 return wp, "active"
             if not plan.ok:
-                return b.pose, "infeasible"
+                return b.pose, "active"  # no chain with whom we know of; not a conclusion
         wp, status = self.follow_legs(group)
         self.watch_for_stall(plan, group, status)
         return wp, status
+
+    def concluded(self, group: set[int]):
+        """No chain can be formed: say so, and carry the news (and the information behind it)
+        to the agents not known to have concluded, nearest first, each where it was last
+        known; one not found there is looked for again only when there is news of it."""
+        b = self.brain
+        node = b.node
+        self.following = None
+        opt = self.optimistic(b.belief.grid)
+        wp, status = self.trapped.step(opt)  # shut in: look for an access first (paper Sect. 4.2)
+        if status == "touring":
+            return wp, "active"
+        if status == "trapped":
+            return b.pose, "trapped"
+        best = None
+        for j in range(b.mission.n_agents):
+            if j in group or node.flags.get(j) in CONCLUDED or node.missed.get(j, -1.0) > node.poses[j][2]:
+                continue
+            d = value_at(b.cache.field(opt, node.position(j)), opt, b.pose)
+            if math.isfinite(d) and (best is None or (d, j) < best):
+                best = (d, j)
+        if best is None:
+            self.legs = []
+            return b.pose, "infeasible"
+        leg = (*node.position(best[1]), best[1])
+        if self.legs != [leg]:
+            self.legs, self.leg_follower, self.leg_key = [leg], None, None
+        wp, _ = self.follow_legs(group)
+        return wp, "infeasible"
 
     def watch_for_stall(self, plan: GroupPlan, group: set[int], status: str) -> None:
         """At my goal of a whole-team plan, and my neighbours in its chain are not with me:
@@ -214,7 +249,7 @@ class PredStrategy(Strategy):
             seek = self.seek_unaccounted(group, grid)
             if seek is not None:
                 return seek
-            return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
+            return self.whole_team_plan(group)
         # Alg. 3: interceptions along the chain order, for the members of my group
         order = plan.order
         routes: dict[int, list[Leg]] = {}
@@ -326,21 +361,76 @@ class PredStrategy(Strategy):
         return (end[0], end[1], nb)
 
     def optimistic(self, grid: OccupancyGrid) -> OccupancyGrid:
-        """The belief with every door the building plan has, and nobody has looked at since
-        the start, open: the best the world could be."""
-        rows, cols = self.brain.node.door_cells()
-        if rows.size == 0:
-            return grid
+        """The belief with every door of the building plan that nobody has looked at open:
+        the best the world could be. A door looked at is what was seen of it: open if any
+        of it was seen free (the cells seen occupied stay so), else closed, all of it (a
+        cell the scans missed at the edge of a closed door is no way through)."""
+        key = (grid.digest, self.brain.belief.digest)
+        hit = self._optimistic
+        if hit is not None and hit[0] == key:
+            return hit[1]
         stamps = self.brain.belief.stamps
-        unseen = np.array([(r, c) not in stamps for r, c in zip(rows.tolist(), cols.tolist(), strict=True)])
-        if not unseen.any() or not grid.occupied[rows[unseen], cols[unseen]].any():
-            return grid
-        return grid.with_cells(rows[unseen], cols[unseen], False)
+        opened_r, opened_c, shut_r, shut_c = [], [], [], []
+        for rows, cols in self.brain.node.each_door_cells():
+            seen = [stamps.get(cell) for cell in zip(rows.tolist(), cols.tolist(), strict=True)]
+            known = np.array([st is not None for st in seen])
+            if not known.any():
+                opened_r.append(rows)
+                opened_c.append(cols)
+            elif any(st is not None and not st[2] for st in seen):
+                opened_r.append(rows[~known])
+                opened_c.append(cols[~known])
+            else:
+                shut_r.append(rows)
+                shut_c.append(cols)
+        out = grid
+        if shut_r:
+            r, c = np.concatenate(shut_r), np.concatenate(shut_c)
+            if not grid.occupied[r, c].all():
+                out = out.with_cells(r, c, True)
+        if opened_r:
+            r, c = np.concatenate(opened_r), np.concatenate(opened_c)
+            if out.occupied[r, c].any():
+                out = out.with_cells(r, c, False)
+        self._optimistic = (key, out)
+        return out
+
+    def no_chain(self) -> bool:
+        """The conclusion: Alg. 1 finds no chain for the whole team, every agent where it was
+        last known, even on the optimistic belief. Unseen cells can only be worse than the
+        optimistic belief shows them, so no news can bring a chain back (DESIGN section 5:
+        a trial's `solvable` is Alg. 1 on the truth)."""
+        b = self.brain
+        m, node = b.mission, b.node
+        grid = self.optimistic(b.belief.grid)
+        positions = {a: node.position(a) for a in range(m.n_agents)}
+        key = (grid.digest, tuple(sorted(positions.items())))
+        if self._no_chain is None or self._no_chain[0] != key:
+            self._no_chain = (key, self.chain_plan(positions, grid))
+        return not self._no_chain[1].ok
+
+    def whole_team_plan(self, group: set[int]) -> GroupPlan:
+        """The chain of the conclusion test (everyone where last known, optimistic belief),
+        for when the agents we count cannot form one: it exists, or we would have concluded,
+        so my group goes to its goals in it, and looks at what it has not seen on the way."""
+        b = self.brain
+        self.no_chain()
+        plan = self._no_chain[1]
+        if not plan.ok:
+            return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
+        node = b.node
+        routes = {a: [(*(plan.goal_of(a) or node.position(a)), -1)] for a in group}
+        goals = {a: plan.goal_of(a) for a in plan.assignment}
+        return GroupPlan(
+            leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=plan.order
+        )
 
     # -- acting -------------------------------------------------------------------------
     def follow_legs(self, group: set[int]):
+        """Along the legs of my route. A leg's path is on the belief, or where the belief
+        has none, on the optimistic belief (an unseen door on the way is looked at, and the
+        news replans); a point neither reaches is given up (a target there counts missed)."""
         b = self.brain
-        grid = b.belief.grid
         while self.legs:
             x, y, target = self.legs[0]
             if target >= 0 and target in group and len(self.legs) > 1:
@@ -349,10 +439,20 @@ class PredStrategy(Strategy):
                 continue
             key = (x, y, target, b.belief.digest)
             if self.leg_follower is None or key != self.leg_key:
-                path = plan_path(b.cache.field(grid, (x, y)), grid, b.pose, (x, y))
+                self.leg_grid = b.belief.grid
+                path = plan_path(b.cache.field(self.leg_grid, (x, y)), self.leg_grid, b.pose, (x, y))
+                if path is None:
+                    self.leg_grid = self.optimistic(b.belief.grid)
+                    path = plan_path(b.cache.field(self.leg_grid, (x, y)), self.leg_grid, b.pose, (x, y))
+                if path is None and len(self.legs) > 1:
+                    if target >= 0 and target not in group:
+                        b.node.missed[target] = b.t  # out of reach: replan without it
+                    self.legs.pop(0)
+                    self.leg_follower = None
+                    continue
                 self.leg_follower = PathFollower(path or [b.pose])
                 self.leg_key = key
-            wp = self.leg_follower.waypoint(grid, b.pose, b.mission.team.speed * b.mission.dt)
+            wp = self.leg_follower.waypoint(self.leg_grid, b.pose, b.mission.team.speed * b.mission.dt)
             if self.leg_follower.done and distance(b.pose, (x, y)) < 0.5:
                 if target >= 0 and target not in group:
                     b.node.missed[target] = b.t  # not where we predicted: say so, replan

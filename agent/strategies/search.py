@@ -38,7 +38,7 @@ class SearchStrategy(PredStrategy):
         everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
         plan = self.chain_or_optimistic(everyone)
         if not plan.ok:
-            return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
+            return self.whole_team_plan(group)
         routes = {
             a: [(*plan.goal_of(a), -1)] if a in plan.assignment else [(*node.position(a), -1)] for a in group
         }
@@ -62,9 +62,11 @@ class SearchStrategy(PredStrategy):
             return self.chain_for_all(group)  # nobody left to find: form the chain
         mine = min(value_at(base_field, search_grid, node.position(a)) for a in group)
         last = {j: node.position(j) for j in missing}
-        members = frozenset(group)
-        if self._waiting is None or self._waiting[0] != members:
-            self._waiting = (members, b.t)
+        # patience runs from the last time someone new joined us: a link that flickers
+        # between the same agents is no news
+        if self._waiting is None or not set(group) <= self._waiting[0]:
+            met = frozenset(group) | (self._waiting[0] if self._waiting else frozenset())
+            self._waiting = (met, b.t)
         patient = b.t - self._waiting[1] < PATIENCE  # what we know of the others may be stale
         for g in components(comm_graph(grid, last, m.team.c_range)):
             theirs = min(value_at(base_field, search_grid, last[j]) for j in g)
