@@ -21,7 +21,7 @@ from protocol.bus import Bus, Delivery
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
-from protocol.messages import Command, Fault, Frame, Observation, RxBatch, Telemetry
+from protocol.messages import Command, Fault, Frame, Observation, RxBatch, Telemetry, Tick
 
 log = logging.getLogger("relink.agent")
 
@@ -41,6 +41,7 @@ class AgentNode:
         self.obs: dict[int, Observation] = {}
         self.rx: dict[int, RxBatch] = {}
         self.exit_code: int | None = None
+        self.last_k = -1  # the last tick stepped
 
     @property
     def role(self) -> str:
@@ -54,8 +55,7 @@ class AgentNode:
             if me != BASE:
                 bus.subscribe(keys.obs(me), "obs")
             bus.subscribe(keys.radio_rx(me), "rx")
-            bus.subscribe(keys.end(), "end")
-            bus.subscribe(keys.ctl("fault"), "fault")
+            bus.subscribe(keys.tick(), "tick")  # for the end of the trial and faults aimed at us
             bus.watch_alive(keys.alive("world", "*"), "world")
             mission = fetch_mission(bus, keys, self.options.startup_s)
             if me != BASE and not 0 <= me < mission.n_agents:
@@ -76,20 +76,23 @@ class AgentNode:
             if not d.alive:
                 log.error("the world process is gone; %s stops", self.role)
                 self.exit_code = 1
-        elif d.tag == "end":
-            self.exit_code = 0
-        elif d.tag == "fault":
-            fault = self.bus.decode(d, Fault)
-            if fault is not None and fault.agent == self.me:
-                self._suffer(fault)
+        elif d.tag == "tick":
+            tick = self.bus.decode(d, Tick)
+            if tick is None:
+                return
+            for fault in tick.faults:
+                if fault.agent == self.me:
+                    self._suffer(fault)
+            if tick.over:
+                self.exit_code = 0
         elif d.tag == "obs":
             obs = self.bus.decode(d, Observation)
-            if obs is not None and obs.agent == self.me:
+            if obs is not None and obs.agent == self.me and obs.k > self.last_k:
                 self.obs[obs.k] = obs
         elif d.tag == "rx":
             rx = self.bus.decode(d, RxBatch)
-            if rx is not None and rx.agent == self.me:
-                self.rx[rx.k] = rx
+            if rx is not None and rx.agent == self.me and rx.k > self.last_k:
+                self.rx[rx.k] = rx  # a batch of a tick already stepped (a duplicate) is ignored
 
     def _suffer(self, fault: Fault) -> None:
         if fault.kind == "agent-kill":
@@ -103,6 +106,7 @@ class AgentNode:
         ready = sorted(k for k in self.rx if self.me == BASE or k in self.obs)
         for k in ready[-1:]:  # after a stall only the newest tick matters; older ones are past
             rx = self.rx.pop(k)
+            self.last_k = k
             t0 = time.perf_counter()
             if self.me == BASE:
                 out = self.brain.step(k, rx)

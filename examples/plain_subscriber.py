@@ -95,6 +95,8 @@ class Printer:
         return self.ticks.setdefault(k, TickSummary(k))
 
     def on_tick(self, msg: dict) -> None:
+        if msg.get("over"):
+            return  # the trial's last tick: nothing follows it but `end`
         summary = self.get(msg["k"])
         if summary is not None:
             summary.t = float(msg["t"])

@@ -68,7 +68,7 @@ class Fault(Message):
 class Tick(Message):
     """Start of tick k: true poses, the true map's version, how many frames each node (the
     base as -1) sent during tick k-1, so the radio knows when it holds them all, and the
-    injected faults that apply from tick k."""
+    injected faults that apply from tick k (agents act on their own agent-kill/freeze here)."""
 
     TYPE: ClassVar[str] = "tick"
     k: int = Field(ge=0)
@@ -77,6 +77,7 @@ class Tick(Message):
     map_version: int = Field(ge=0)
     frames_sent: dict[int, Annotated[int, Field(ge=0)]] = {}
     faults: list[Fault] = []
+    over: bool = False  # the trial has ended (the result follows on sim/end): nodes exit
 
 
 class Observation(Message):

@@ -43,6 +43,7 @@ class RadioNode:
         self.maps: dict[int, OccupancyGrid] = {}
         self.ticks: list[Tick] = []
         self.ended = False
+        self.delivered = -1  # the last tick delivered
 
     def run(self) -> int:
         keys = self.keys
@@ -51,7 +52,6 @@ class RadioNode:
             bus.subscribe(keys.tick(), "tick")
             bus.subscribe(keys.radio_tx("*"), "tx")
             bus.subscribe(keys.map(), "map")
-            bus.subscribe(keys.end(), "end")
             bus.watch_alive(keys.alive("world", "*"), "world")
             mission = fetch_mission(bus, keys)
             self.base = mission.base
@@ -82,12 +82,12 @@ class RadioNode:
     def _handle(self, d: Delivery) -> str | None:
         if d.tag == "world":
             return None if d.alive else "world-gone"
-        if d.tag == "end":
-            self.ended = True
-        elif d.tag == "tick":
+        if d.tag == "tick":
             tick = self.bus.decode(d, Tick)
-            if tick is not None:
-                self.ticks.append(tick)
+            if tick is not None and tick.over:
+                self.ended = True
+            elif tick is not None and tick.k > self.delivered and all(t.k < tick.k for t in self.ticks):
+                self.ticks.append(tick)  # a tick from the past (a duplicate) is ignored
         elif d.tag == "map":
             snap = self.bus.decode(d, MapSnapshot)
             if snap is not None:
@@ -125,6 +125,7 @@ class RadioNode:
 
     def _deliver(self, tick: Tick) -> None:
         t0 = time.perf_counter()
+        self.delivered = tick.k
         for fault in tick.faults:
             self.radio.apply(fault)
         positions = {p.agent: (p.x, p.y) for p in tick.poses}

@@ -3,7 +3,8 @@
 It is the clock and the ground truth. Per tick: publish the Tick and every agent's
 Observation, wait for every live node's Command (or the deadline), apply injected faults,
 step, publish the true map when it changed and the state for monitors. When the trial ends
-it publishes the result on `sim/end`, which every other process takes as its cue to exit.
+it publishes a last Tick marked `over` (the cue for the other processes to exit) and the
+result on `sim/end`.
 """
 
 from __future__ import annotations
@@ -111,6 +112,7 @@ class WorldNode:
                 self._publish_state(stalled)
                 if period is not None:
                     time.sleep(max(0.0, period - (time.monotonic() - t0)))
+            bus.publish(keys.tick(), encode(tick.model_copy(update={"over": True})))
             result = world.result(self.config.seed, self.config.strategy, None, time.perf_counter() - start)
             bus.publish(keys.end(), encode(TrialEnd(result=result, reason=self.stopped)))
             time.sleep(0.2)  # let the end message leave before the session closes
