@@ -22,6 +22,7 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Frame, Observation, RxBatch, Telemetry, Tick
+from protocol.security import Credentials
 
 log = logging.getLogger("relink.agent")
 
@@ -30,6 +31,7 @@ log = logging.getLogger("relink.agent")
 class NodeOptions:
     run: str = "default"
     connect: tuple[str, ...] = ()
+    credentials: Credentials | None = None  # None: an open bus (no authentication)
     startup_s: float = 60.0
 
 
@@ -50,7 +52,7 @@ class AgentNode:
     def run(self) -> int:
         keys, me = self.keys, self.me
         name = "base" if me == BASE else f"agent {me}"
-        with Bus(name, self.options.connect) as bus:
+        with Bus(name, self.options.connect, credentials=self.options.credentials) as bus:
             self.bus = bus
             if me != BASE:
                 bus.subscribe(keys.obs(me), "obs")

@@ -79,6 +79,8 @@ def cmd_run(args) -> int:
                 realtime=args.realtime,
                 run=args.run,
                 record=Path(args.record) if args.record else None,
+                secure=not args.insecure,
+                secrets=Path(args.secrets) if args.secrets else None,
             )
             try:
                 result = launch(config, options, progress=prog, trace=trace)
@@ -117,10 +119,25 @@ def _connect(args) -> tuple[str, ...]:
     return tuple(args.connect or [DEFAULT_ENDPOINT])
 
 
+def _credentials(args):
+    from protocol.security import Credentials
+
+    return Credentials.load(args.credentials) if args.credentials else None
+
+
+def cmd_secrets(args) -> int:
+    from protocol.security import write_secrets
+
+    n = args.agents if args.agents is not None else RunConfig().team.n_agents
+    out = write_secrets(Path(args.dir), args.run, n)
+    print(f"wrote credentials for run {args.run!r} ({n} agents) to {out}: <role>.cred, {n + 5} roles")
+    return 0
+
+
 def cmd_router(args) -> int:
     from deploy.router import run_router
 
-    return run_router(args.listen)
+    return run_router(args.listen, users_file=args.users, acl_file=args.acl)
 
 
 def cmd_world(args) -> int:
@@ -142,6 +159,7 @@ def cmd_world(args) -> int:
     options = WorldOptions(
         run=args.run,
         connect=_connect(args),
+        credentials=_credentials(args),
         deadline_s=args.deadline,
         startup_s=args.startup,
         realtime=args.realtime,
@@ -160,14 +178,17 @@ def cmd_radio(args) -> int:
         settings = RadioSettings(loss=args.loss, latency=args.latency, bandwidth=args.bandwidth)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    return run_radio(RadioOptions(run=args.run, connect=_connect(args), seed=args.seed, settings=settings))
+    bus = {"run": args.run, "connect": _connect(args), "credentials": _credentials(args)}
+    options = RadioOptions(**bus, seed=args.seed, settings=settings)
+    return run_radio(options)
 
 
 def cmd_agent(args) -> int:
     from agent.node import NodeOptions, run_node
 
     _processes_log()
-    return run_node(args.id, NodeOptions(run=args.run, connect=_connect(args)))
+    options = NodeOptions(run=args.run, connect=_connect(args), credentials=_credentials(args))
+    return run_node(args.id, options)
 
 
 def cmd_base(args) -> int:
@@ -175,12 +196,14 @@ def cmd_base(args) -> int:
     from protocol.comms import BASE
 
     _processes_log()
-    return run_node(BASE, NodeOptions(run=args.run, connect=_connect(args)))
+    options = NodeOptions(run=args.run, connect=_connect(args), credentials=_credentials(args))
+    return run_node(BASE, options)
 
 
 def _add_node_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", help="router endpoint(s)")
     p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")
+    p.add_argument("--credentials", metavar="FILE", help="USER:PASSWORD for a router that authenticates")
 
 
 def _add_radio_args(p: argparse.ArgumentParser) -> None:
@@ -226,7 +249,7 @@ def cmd_inject(args) -> int:
 
     fault = _fault_of(args)
     try:
-        inject(_connect(args), args.run, [fault])
+        inject(_connect(args), args.run, [fault], credentials=_credentials(args))
     except InjectError as exc:
         raise UserError(str(exc)) from None
     print(f"injected {fault.kind} into run {args.run!r}", file=sys.stderr)
@@ -239,7 +262,7 @@ def cmd_faults_run(args) -> int:
 
     timeline = load_timeline(args.timeline)
     try:
-        sent = run_timeline(_connect(args), args.run, timeline)
+        sent = run_timeline(_connect(args), args.run, timeline, credentials=_credentials(args))
     except InjectError as exc:
         raise UserError(str(exc)) from None
     print(f"sent {sent} of {len(timeline)} faults", file=sys.stderr)
@@ -250,7 +273,14 @@ def cmd_monitor(args) -> int:
     from deploy.monitor import run_monitor
 
     record = Path(args.record) if args.record else None
-    return run_monitor(_connect(args), args.run, record=record, plain=args.plain, duration=args.duration)
+    return run_monitor(
+        _connect(args),
+        args.run,
+        record=record,
+        plain=args.plain,
+        duration=args.duration,
+        credentials=_credentials(args),
+    )
 
 
 def cmd_scenario_export(args) -> int:
@@ -310,12 +340,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--faults", metavar="TIMELINE.yaml", help="run this fault timeline during the trial")
     p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
     p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")
+    p.add_argument(
+        "--insecure", action="store_true", help="no authentication or access control on the bus (demos)"
+    )
+    p.add_argument(
+        "--secrets", metavar="DIR", help="keep the credentials here; reuse those `relink secrets` made"
+    )
     _add_radio_args(p)
     p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock at FACTOR")
     p.set_defaults(func=cmd_run)
 
+    p = sub.add_parser("secrets", help="make a run's credentials ahead of `relink run --secrets DIR`")
+    p.add_argument("dir", metavar="DIR", help="directory (made private to its owner)")
+    p.add_argument("--agents", type=int, default=None, help="team size (default 7)")
+    p.add_argument("--run", default="default", help="run id (default 'default')")
+    p.set_defaults(func=cmd_secrets)
+
     p = sub.add_parser("router", help="the Zenoh router the processes of a run connect to")
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--users", metavar="FILE", help="USER:PASSWORD lines: authenticate every session")
+    p.add_argument("--acl", metavar="FILE.json", help="Zenoh access_control block to enforce")
     p.set_defaults(func=cmd_router)
 
     p = sub.add_parser("world", help="the world simulator process: ground truth and clock")

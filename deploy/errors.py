@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from deploy.recording import RecordingError
 from deploy.trials import TrialError
+from protocol.security import SecurityError
 from protocol.session import SessionError
 from world_sim.node import StartupError
 from world_sim.scenario import ScenarioError
@@ -15,6 +16,7 @@ USER_ERRORS: tuple[type[Exception], ...] = (
     WorldFileError,
     FileNotFoundError,
     SessionError,
+    SecurityError,
     RecordingError,
     StartupError,
     TimeoutError,

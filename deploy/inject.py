@@ -12,6 +12,7 @@ from protocol.bus import Bus
 from protocol.codec import encode
 from protocol.keys import Keys
 from protocol.messages import Fault, WorldState
+from protocol.security import Credentials
 
 
 class InjectError(RuntimeError):
@@ -39,9 +40,15 @@ def _await_world(bus: Bus, keys: Keys, timeout: float) -> None:
     raise InjectError(f"no world of run {keys.run!r} is alive on this router")
 
 
-def inject(connect: Sequence[str], run: str, faults: Sequence[Fault], timeout: float = 5.0) -> None:
+def inject(
+    connect: Sequence[str],
+    run: str,
+    faults: Sequence[Fault],
+    timeout: float = 5.0,
+    credentials: Credentials | None = None,
+) -> None:
     keys = Keys(run)
-    with Bus("inject", connect) as bus:
+    with Bus("inject", connect, credentials=credentials) as bus:
         _await_world(bus, keys, timeout)
         for fault in faults:
             bus.publish(keys.ctl("fault"), encode(fault))
@@ -49,12 +56,16 @@ def inject(connect: Sequence[str], run: str, faults: Sequence[Fault], timeout: f
 
 
 def run_timeline(
-    connect: Sequence[str], run: str, timeline: Sequence[tuple[float, Fault]], timeout: float = 30.0
+    connect: Sequence[str],
+    run: str,
+    timeline: Sequence[tuple[float, Fault]],
+    timeout: float = 30.0,
+    credentials: Credentials | None = None,
 ) -> int:
     """Send each fault when the world's clock reaches its time; returns how many were sent."""
     keys = Keys(run)
     sent = 0
-    with Bus("faults", connect) as bus:
+    with Bus("faults", connect, credentials=credentials) as bus:
         _await_world(bus, keys, timeout)
         bus.subscribe(keys.state(), "state")
         bus.subscribe(keys.end(), "end")

@@ -25,10 +25,12 @@ from deploy.inproc import Trace, trial_world
 from deploy.trials import generate, solvable
 from protocol.bus import SUPERVISED_ENV, Bus
 from protocol.codec import encode
+from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Fault, TrialEnd, WorldState
 from protocol.results import TrialResult
+from protocol.security import ACL_FILE, USERS_FILE, Credentials, SecurityError, agent_user, provision
 from protocol.session import DEFAULT_ENDPOINT, SessionError
 
 
@@ -49,6 +51,8 @@ class LaunchOptions:
     startup_s: float = 90.0
     run: str = "default"  # the run id keys are scoped by (one router per run, so no clash)
     record: Path | None = None  # write every sample of the run to this MCAP file
+    secure: bool = True  # authenticate every process and enforce the per-role access control
+    secrets: Path | None = None  # where the run's credentials are kept (default: run_dir/secrets)
 
 
 @dataclass
@@ -144,16 +148,33 @@ def launch(
     run_id = options.run
     keys = Keys(run_id)
     ep = options.listen
-    common = ["--run", run_id, "--connect", ep]
     sup = Supervisor(run_dir)
+    router_args = ["router", "--listen", ep]
+    secrets_dir = None
+    if options.secure:
+        try:
+            secrets_dir = provision(options.secrets or run_dir / "secrets", run_id, len(scenario.agents))
+        except SecurityError as exc:
+            raise LaunchError(str(exc)) from None
+        print(
+            f"relink: bus secured; a monitor attaches with --credentials {secrets_dir / 'monitor.cred'}",
+            file=sys.stderr,
+        )
+        router_args += ["--users", str(secrets_dir / USERS_FILE), "--acl", str(secrets_dir / ACL_FILE)]
+
+    def common(user: str) -> list[str]:
+        args = ["--run", run_id, "--connect", ep]
+        return args + (["--credentials", str(secrets_dir / f"{user}.cred")] if secrets_dir else [])
+
     ok = False
     try:
-        sup.start("router", ["router", "--listen", ep])
+        sup.start("router", router_args)
         time.sleep(0.3)
         if (dead := sup.failed()) is not None:
             raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}")
+        operator = Credentials.load(secrets_dir / "operator.cred") if secrets_dir else None
         try:
-            bus = Bus("launcher", [ep])
+            bus = Bus("launcher", [ep], credentials=operator)
         except SessionError as exc:
             raise LaunchError(str(exc)) from None
         with bus:
@@ -166,15 +187,15 @@ def launch(
             world_args += ["--deadline", str(options.deadline_s), "--startup", str(options.startup_s)]
             if options.realtime:
                 world_args += ["--realtime", str(options.realtime)]
-            sup.start("world", [*world_args, *common])
+            sup.start("world", [*world_args, *common("world")])
             radio_args = ["radio", "--seed", str(config.seed), "--loss", str(options.loss)]
             radio_args += ["--latency", str(options.latency)]
             if options.bandwidth:
                 radio_args += ["--bandwidth", str(options.bandwidth)]
-            sup.start("radio", [*radio_args, *common])
-            sup.start("base", ["base", *common])
+            sup.start("radio", [*radio_args, *common("radio")])
+            sup.start("base", ["base", *common(agent_user(BASE))])
             for i in range(len(scenario.agents)):
-                sup.start(f"agent-{i}", ["agent", "--id", str(i), *common])
+                sup.start(f"agent-{i}", ["agent", "--id", str(i), *common(agent_user(i))])
             judged = solvable(scenario, config)
             result = _supervise(bus, keys, sup, options, progress, trace)
         ok = True

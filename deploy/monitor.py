@@ -22,6 +22,7 @@ from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import LinkGraph, MapSnapshot, Telemetry, TrialEnd, WorldState
 from protocol.mission import Mission
+from protocol.security import Credentials
 
 
 @dataclass
@@ -139,6 +140,7 @@ def run_monitor(
     record: Path | None = None,
     plain: bool = False,
     duration: float | None = None,
+    credentials: Credentials | None = None,
 ) -> int:
     keys = Keys(run)
     view = View(keys)
@@ -150,7 +152,7 @@ def run_monitor(
     start = time.monotonic()
     live = None
     try:
-        with Bus("monitor", connect) as bus:
+        with Bus("monitor", connect, credentials=credentials) as bus:
             bus.subscribe(keys.all(), "any")
             view.mission, raw = _mission(bus, keys)
             snap = bus.fetch(keys.map(), timeout=2.0)

@@ -3,20 +3,24 @@ in router mode (zenohd is not on PyPI). It runs until SIGINT or SIGTERM."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
+from pathlib import Path
 
 from protocol.bus import SUPERVISED_ENV
 from protocol.session import open_session
 
 
-def run_router(listen: str) -> int:
+def run_router(listen: str, users_file: str | None = None, acl_file: str | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_session("router", listen=[listen])
-    print(f"relink router: listening on {listen}", flush=True)
+    acl = json.loads(Path(acl_file).read_text()) if acl_file else None
+    session = open_session("router", listen=[listen], users_file=users_file, acl=acl)
+    how = "authenticated, access-controlled" if acl else ("authenticated" if users_file else "open")
+    print(f"relink router: listening on {listen} ({how})", flush=True)
     launcher = os.environ.get(SUPERVISED_ENV)
     parent = os.getppid()
     try:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import math
 import queue
 import struct
@@ -146,11 +147,15 @@ class Printer:
             del self.ticks[k]
 
 
-def open_session(endpoint: str, retry_s: float) -> zenoh.Session:
+def open_session(endpoint: str, retry_s: float, credentials: str | None = None) -> zenoh.Session:
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", f'["{endpoint}"]')
     conf.insert_json5("scouting/multicast/enabled", "false")
+    if credentials:  # a secured run: one line USER:PASSWORD (e.g. the run's monitor.cred)
+        with open(credentials) as fh:
+            user, _, password = fh.read().strip().partition(":")
+        conf.insert_json5("transport/auth/usrpwd", json.dumps({"user": user, "password": password}))
     deadline = time.monotonic() + retry_s
     while True:
         try:
@@ -165,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--connect", default="tcp/127.0.0.1:7447", help="router endpoint")
     parser.add_argument("--run", default="default", help="run id the keys are scoped by")
+    parser.add_argument("--credentials", metavar="FILE", help="USER:PASSWORD file of a secured run")
     parser.add_argument("--duration", type=float, default=120.0, help="give up after this many seconds")
     parser.add_argument("--retry", type=float, default=15.0, help="keep trying to connect for this long")
     parser.add_argument(
@@ -174,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
 
     start = time.monotonic()
     try:
-        session = open_session(args.connect, args.retry)
+        session = open_session(args.connect, args.retry, args.credentials)
     except zenoh.ZError as exc:
         print(f"cannot connect to {args.connect}: {exc}", file=sys.stderr)
         return 2

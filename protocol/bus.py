@@ -20,6 +20,7 @@ import zenoh
 
 from protocol.codec import DecodeError, decode
 from protocol.messages import Message
+from protocol.security import Credentials
 from protocol.session import open_session
 
 M = TypeVar("M", bound=Message)
@@ -58,10 +59,15 @@ class Drops:
 
 class Bus:
     def __init__(
-        self, name: str, connect: Sequence[str] = (), mode: str = "client", listen: Sequence[str] = ()
+        self,
+        name: str,
+        connect: Sequence[str] = (),
+        mode: str = "client",
+        listen: Sequence[str] = (),
+        credentials: Credentials | None = None,
     ) -> None:
         self.name = name
-        self.session = open_session(mode, connect, listen)
+        self.session = open_session(mode, connect, listen, credentials=credentials)
         self.inbox: queue.Queue[Delivery] = queue.Queue()
         self.drops = Drops(name)
         self._publishers: dict[str, zenoh.Publisher] = {}

@@ -12,6 +12,8 @@ from collections.abc import Sequence
 
 import zenoh
 
+from protocol.security import Credentials
+
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
@@ -20,8 +22,15 @@ class SessionError(RuntimeError):
 
 
 def session_config(
-    mode: str = "client", connect: Sequence[str] = (), listen: Sequence[str] = ()
+    mode: str = "client",
+    connect: Sequence[str] = (),
+    listen: Sequence[str] = (),
+    credentials: Credentials | None = None,
+    users_file: str | None = None,
+    acl: dict | None = None,
 ) -> zenoh.Config:
+    """A client authenticates with `credentials`; a router checks them against `users_file`
+    (USER:PASSWORD lines) and enforces `acl` (a Zenoh `access_control` block)."""
     if mode not in ("client", "peer", "router"):
         raise SessionError(f"session mode {mode!r}: use client, peer or router")
     for ep in (*connect, *listen):
@@ -35,6 +44,15 @@ def session_config(
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    auth = {}
+    if credentials is not None:
+        auth.update(user=credentials.user, password=credentials.password)
+    if users_file is not None:
+        auth["dictionary_file"] = str(users_file)
+    if auth:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+    if acl is not None:
+        conf.insert_json5("access_control", json.dumps(acl))
     return conf
 
 
@@ -43,6 +61,9 @@ def open_session(
     connect: Sequence[str] = (),
     listen: Sequence[str] = (),
     timeout: float = 10.0,
+    credentials: Credentials | None = None,
+    users_file: str | None = None,
+    acl: dict | None = None,
 ) -> zenoh.Session:
     """Open a session; a client retries until the router answers or `timeout` passes (a
     router or peer that cannot listen fails at once)."""
@@ -50,10 +71,12 @@ def open_session(
     deadline = time.monotonic() + (timeout if mode == "client" else 0.0)
     while True:
         try:
-            return zenoh.open(session_config(*conf_args))
+            return zenoh.open(session_config(*conf_args, credentials, users_file, acl))
         except zenoh.ZError as exc:
             if time.monotonic() >= deadline:
                 where = ", ".join((*connect, *listen)) or "(no endpoint)"
                 why = str(exc).split(" at /")[0].rstrip(". ")  # drop the Rust source location
+                if credentials is not None:
+                    why += f" (as {credentials.user!r}: is the router up, are the credentials right?)"
                 raise SessionError(f"cannot open a zenoh {mode} session on {where}: {why}") from None
             time.sleep(0.2)

@@ -21,6 +21,7 @@ from protocol.comms import BASE
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import Frame, MapSnapshot, RxBatch, Tick
+from protocol.security import Credentials
 from radio.model import Radio, RadioSettings
 
 log = logging.getLogger("relink.radio")
@@ -30,6 +31,7 @@ log = logging.getLogger("relink.radio")
 class RadioOptions:
     run: str = "default"
     connect: tuple[str, ...] = ()
+    credentials: Credentials | None = None  # None: an open bus (no authentication)
     seed: int = 0  # of the loss process
     settings: RadioSettings = RadioSettings()
     frame_wait_s: float = 10.0  # a frame the Tick announced and that never came is given up
@@ -47,7 +49,7 @@ class RadioNode:
 
     def run(self) -> int:
         keys = self.keys
-        with Bus("radio", self.options.connect) as bus:
+        with Bus("radio", self.options.connect, credentials=self.options.credentials) as bus:
             self.bus = bus
             bus.subscribe(keys.tick(), "tick")
             bus.subscribe(keys.radio_tx("*"), "tx")

@@ -204,10 +204,13 @@ def test_door_close_cuts_a_link_in_the_radio_core():
     assert graph.edges == sorted((a, b) for a in heard_after for b in heard_after[a] if a < b)
 
 
-def test_monitor_sees_the_ticks_and_agents_of_a_running_system():
-    ep = free_endpoint()
-    mon = start("monitor", "--connect", ep, "--plain", "--duration", "90")  # waits for the router
-    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--json")
+def test_monitor_sees_the_ticks_and_agents_of_a_running_system(tmp_path):
+    ep, secrets = free_endpoint(), tmp_path / "secrets"
+    assert relink("secrets", str(secrets)).returncode == 0  # credentials made before the run
+    cred = str(secrets / "monitor.cred")
+    mon = start("monitor", "--connect", ep, "--credentials", cred, "--plain", "--duration", "90")
+    run_args = ["--seed", "8", "--strategy", "full", "--listen", ep, "--secrets", str(secrets), "--json"]
+    run = start("run", *run_args)
     try:
         out, err = run.communicate(timeout=120)
         mon_out, mon_err = mon.communicate(timeout=30)

@@ -47,11 +47,14 @@ def parse_ticks(out: str) -> list[dict[str, str]]:
     return ticks
 
 
-def test_plain_subscriber_follows_a_trial():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    run_cmd = [sys.executable, "-m", "deploy.cli", "run", "--seed", "8", "--strategy", "full"]
+def test_plain_subscriber_follows_a_trial(tmp_path):
+    endpoint, secrets = f"tcp/127.0.0.1:{free_port()}", tmp_path / "secrets"
+    cli = [sys.executable, "-m", "deploy.cli"]
+    subprocess.run([*cli, "secrets", str(secrets)], cwd=ROOT, check=True, capture_output=True)
+    run_cmd = [*cli, "run", "--seed", "8", "--strategy", "full", "--secrets", str(secrets)]
     run_cmd += ["--listen", endpoint, "--json"]  # lockstep: the same run every time
     sub_cmd = [sys.executable, str(SCRIPT), "--connect", endpoint, "--duration", "100", "--retry", "15"]
+    sub_cmd += ["--credentials", str(secrets / "monitor.cred")]
     pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True, "start_new_session": True}
     procs = []
     try:

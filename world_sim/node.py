@@ -21,6 +21,7 @@ from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, MapSnapshot, TrialEnd, WorldState
 from protocol.results import TrialResult
+from protocol.security import Credentials
 from world_sim.scenario import ChangeEvent, Scenario, mission_of
 from world_sim.world import World
 
@@ -35,6 +36,7 @@ class StartupError(RuntimeError):
 class WorldOptions:
     run: str = "default"
     connect: tuple[str, ...] = ()
+    credentials: Credentials | None = None  # None: an open bus (no authentication)
     deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
     startup_s: float = 60.0  # every process must be up by then
     realtime: float | None = None  # tick on the wall clock at this factor (gives up equivalence)
@@ -77,7 +79,7 @@ class WorldNode:
     def run(self) -> TrialResult:
         start = time.perf_counter()
         keys, world = self.keys, self.world
-        with Bus("world", self.options.connect) as bus:
+        with Bus("world", self.options.connect, credentials=self.options.credentials) as bus:
             self.bus = bus
             bus.serve(keys.mission(), lambda: self.mission_bytes)
             bus.serve(keys.map(), lambda: self.map_bytes)

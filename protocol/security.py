@@ -1,0 +1,189 @@
+"""Who may say what on the bus: per-run credentials and the router's access control.
+
+Every process authenticates to the router with its own user and password (Zenoh user/password
+authentication); the router's access-control list then lets each role publish, subscribe,
+query and declare tokens only on the keys of its part in the lockstep. Default: deny.
+
+| role      | publishes                                  | subscribes to                          |
+|-----------|--------------------------------------------|----------------------------------------|
+| agent i   | radio/tx/i, sim/cmd/i, agent/i/status      | radio/rx/i, sim/obs/i, sim/tick        |
+| base      | radio/tx/-1, sim/cmd/-1                    | radio/rx/-1, sim/tick                  |
+| radio     | radio/rx/*, radio/links                    | radio/tx/*, sim/tick, sim/map          |
+| world     | sim/** (all but the commands)              | sim/cmd/*, ctl/**                      |
+| operator  | ctl/**                                     | everything                             |
+| monitor   | nothing                                    | everything                             |
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+
+from protocol.comms import BASE
+from protocol.keys import Keys
+
+USERS_FILE, ACL_FILE = "users.txt", "acl.json"
+
+
+class SecurityError(ValueError):
+    """Unusable credentials: one line for the user."""
+
+
+@dataclass(frozen=True)
+class Credentials:
+    user: str
+    password: str
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Credentials:
+        try:
+            text = Path(path).read_text().strip()
+        except OSError as exc:
+            raise SecurityError(f"{os.fspath(path)}: cannot read credentials ({exc.strerror})") from None
+        user, sep, password = text.partition(":")
+        if not sep or not user or not password or "\n" in text:
+            raise SecurityError(f"{os.fspath(path)}: expected one line USER:PASSWORD")
+        return cls(user, password)
+
+
+def agent_user(i: int) -> str:
+    return "base" if i == BASE else f"agent{i}"
+
+
+@dataclass(frozen=True)
+class Grant:
+    """What one role may do; keys are relative to the run's root."""
+
+    publish: tuple[str, ...] = ()
+    subscribe: tuple[str, ...] = ()
+    query: tuple[str, ...] = ()
+    serve: tuple[str, ...] = ()
+    token: tuple[str, ...] = ()
+    watch: tuple[str, ...] = ("alive/world/*",)
+
+
+def grants(n_agents: int) -> dict[str, Grant]:
+    def node(i: int) -> Grant:
+        pub = (f"radio/tx/{i}", f"sim/cmd/{i}") + (() if i == BASE else (f"agent/{i}/status",))
+        sub = (f"radio/rx/{i}", "sim/tick") + (() if i == BASE else (f"sim/obs/{i}",))
+        role = "base" if i == BASE else "agent"
+        return Grant(publish=pub, subscribe=sub, query=("sim/mission",), token=(f"alive/{role}/{i}",))
+
+    out = {agent_user(i): node(i) for i in [BASE, *range(n_agents)]}
+    out["radio"] = Grant(
+        publish=("radio/rx/*", "radio/links"),
+        subscribe=("radio/tx/*", "sim/tick", "sim/map"),
+        query=("sim/mission", "sim/map"),
+        token=("alive/radio/0",),
+    )
+    out["world"] = Grant(
+        publish=("sim/tick", "sim/obs/*", "sim/state", "sim/map", "sim/end"),
+        subscribe=("sim/cmd/*", "ctl/**"),
+        serve=("sim/mission", "sim/map"),
+        token=("alive/world/0",),
+        watch=("alive/**",),
+    )
+    out["operator"] = Grant(
+        publish=("ctl/**",), subscribe=("**",), query=("sim/mission", "sim/map"), watch=("alive/**",)
+    )
+    out["monitor"] = Grant(subscribe=("**",), query=("sim/mission", "sim/map"), watch=("alive/**",))
+    return out
+
+
+def access_control(run: str, n_agents: int) -> dict:
+    """The router's `access_control` config for one run."""
+    root = Keys(run).root
+    rules, policies = [], []
+
+    def rule(rid: str, messages: list[str], flows: list[str], keys: tuple[str, ...]) -> str:
+        rules.append(
+            {
+                "id": rid,
+                "permission": "allow",
+                "messages": messages,
+                "flows": flows,
+                "key_exprs": [f"{root}/{k}" for k in keys],
+            }
+        )
+        return rid
+
+    for user, g in grants(n_agents).items():
+        ids = []
+        if g.publish:
+            ids.append(rule(f"{user}-publish", ["put", "delete"], ["ingress"], g.publish))
+            # a publisher sends only where it knows a subscriber is, so it must hear of every
+            # subscriber (wildcard ones too, e.g. the world's sim/cmd/*): knowing is not saying
+            ids.append(rule(f"{user}-readers", ["declare_subscriber"], ["egress"], ("**",)))
+        if g.subscribe:
+            ids.append(rule(f"{user}-subscribe", ["declare_subscriber"], ["ingress"], g.subscribe))
+            ids.append(rule(f"{user}-receive", ["put", "delete"], ["egress"], g.subscribe))
+        if g.query:
+            ids.append(rule(f"{user}-query", ["query"], ["ingress"], g.query))
+            ids.append(rule(f"{user}-servers", ["declare_queryable"], ["egress"], ("**",)))
+            ids.append(rule(f"{user}-replies", ["reply"], ["egress"], g.query))
+        if g.serve:
+            ids.append(rule(f"{user}-serve", ["declare_queryable", "reply"], ["ingress"], g.serve))
+            ids.append(rule(f"{user}-queries", ["query"], ["egress"], g.serve))
+        if g.token:
+            ids.append(rule(f"{user}-token", ["liveliness_token"], ["ingress"], g.token))
+        if g.watch:
+            msgs = ["declare_liveliness_subscriber", "liveliness_query"]
+            ids.append(rule(f"{user}-watch", msgs, ["ingress"], g.watch))
+            ids.append(rule(f"{user}-seen", ["liveliness_token", "reply"], ["egress"], g.watch))
+        policies.append({"rules": ids, "subjects": [user]})
+    subjects = [{"id": user, "usernames": [user]} for user in grants(n_agents)]
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
+
+
+def _private(path: Path, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, stat.S_IRUSR | stat.S_IWUSR)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+
+
+def write_secrets(directory: Path, run: str, n_agents: int) -> Path:
+    """Fresh credentials for every role of a run, the router's user list and its ACL, in a
+    directory only the owner can read. Returns the directory; `<role>.cred` is each role's."""
+    directory.mkdir(parents=True, exist_ok=True)
+    os.chmod(directory, stat.S_IRWXU)
+    lines = []
+    for user in grants(n_agents):
+        password = secrets.token_urlsafe(18)
+        lines.append(f"{user}:{password}")
+        _private(directory / f"{user}.cred", f"{user}:{password}\n")
+    _private(directory / USERS_FILE, "\n".join(lines) + "\n")
+    _private(directory / ACL_FILE, json.dumps(access_control(run, n_agents), indent=1))
+    return directory
+
+
+def provision(directory: Path, run: str, n_agents: int) -> Path:
+    """The run's credentials in `directory`: those already there if they were made for this
+    run and team (so a monitor can be handed its credential before the run starts), else
+    fresh ones."""
+    acl_file = directory / ACL_FILE
+    if not acl_file.exists():
+        return write_secrets(directory, run, n_agents)
+    try:
+        acl = json.loads(acl_file.read_text())
+    except (OSError, ValueError):
+        raise SecurityError(f"{acl_file}: not an access-control file written by relink") from None
+    if acl != access_control(run, n_agents):
+        raise SecurityError(
+            f"{directory}: credentials for another run id or team size "
+            f"(want run {run!r}, {n_agents} agents); make them with `relink secrets` or use another directory"
+        )
+    missing = [u for u in grants(n_agents) if not (directory / f"{u}.cred").exists()]
+    if missing or not (directory / USERS_FILE).exists():
+        gone = ", ".join(missing) or USERS_FILE
+        raise SecurityError(f"{directory}: incomplete credentials (missing {gone})")
+    return directory
