@@ -9,12 +9,11 @@ All of it merges by "newer wins", so the order in which packets arrive does not 
 
 from __future__ import annotations
 
-from collections import Counter
-
 import numpy as np
 
 from agent.belief import Belief
 from protocol.codec import DecodeError, decode
+from protocol.drops import Drops
 from protocol.messages import GroupPlan, Packet, PoseEntry, RxBatch
 from protocol.mission import Mission
 
@@ -35,7 +34,7 @@ class NodeState:
         self.neighbours: set[int] = set()  # nodes heard directly during the last tick
         self.plans: dict[int, GroupPlan] = {}  # newest plan heard from each leader
         self.links: dict[int, tuple[float, list[int]]] = {}  # node -> (time, its direct neighbours)
-        self.dropped: Counter[str] = Counter()
+        self.drops = Drops(f"node {me}")  # bad packets, per sender and reason
 
     def set_pose(self, x: float, y: float, t: float) -> None:
         if self.me >= 0:
@@ -54,10 +53,10 @@ class NodeState:
             try:
                 pkt = decode(frame.payload, Packet)
             except DecodeError as exc:
-                self.dropped[exc.reason] += 1
+                self.drops.add(f"node {frame.src}", exc.reason)
                 continue
             if pkt.src == self.me or not (-1 <= pkt.src < self.mission.n_agents):
-                self.dropped["bad-source"] += 1
+                self.drops.add(f"node {frame.src}", "bad-source")
                 continue
             self.neighbours.add(pkt.src)
             self.hear(pkt)

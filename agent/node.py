@@ -89,12 +89,19 @@ class AgentNode:
                 self.exit_code = 0
         elif d.tag == "obs":
             obs = self.bus.decode(d, Observation)
-            if obs is not None and obs.agent == self.me and obs.k > self.last_k:
+            if obs is not None and self._mine(d, obs.agent, obs.k):
                 self.obs[obs.k] = obs
         elif d.tag == "rx":
             rx = self.bus.decode(d, RxBatch)
-            if rx is not None and rx.agent == self.me and rx.k > self.last_k:
-                self.rx[rx.k] = rx  # a batch of a tick already stepped (a duplicate) is ignored
+            if rx is not None and self._mine(d, rx.agent, rx.k):
+                self.rx[rx.k] = rx
+
+    def _mine(self, d: Delivery, agent: int, k: int) -> bool:
+        """For this node and a tick not yet stepped (one already stepped is a duplicate)."""
+        why = "not-mine" if agent != self.me else "stale" if k <= self.last_k else None
+        if why:
+            self.bus.drops.add(d.key, why)
+        return why is None
 
     def _suffer(self, fault: Fault) -> None:
         if fault.kind == "agent-kill":

@@ -11,7 +11,6 @@ import logging
 import os
 import queue
 import time
-from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
@@ -19,6 +18,7 @@ from typing import TypeVar
 import zenoh
 
 from protocol.codec import DecodeError, decode
+from protocol.drops import Drops
 from protocol.messages import Message
 from protocol.security import Credentials
 from protocol.session import open_session
@@ -37,24 +37,6 @@ class Delivery:
     key: str
     payload: bytes = b""
     alive: bool = True
-
-
-class Drops:
-    """Bad input is dropped, counted per (source, reason) and logged once per pair."""
-
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self.counts: Counter[tuple[str, str]] = Counter()
-
-    def add(self, source: str, reason: str) -> None:
-        pair = (source, reason)
-        if pair not in self.counts:
-            log.warning("%s: dropping %s payloads from %s (counted from now on)", self.name, reason, source)
-        self.counts[pair] += 1
-
-    @property
-    def total(self) -> int:
-        return sum(self.counts.values())
 
 
 class Bus:

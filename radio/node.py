@@ -88,8 +88,8 @@ class RadioNode:
             tick = self.bus.decode(d, Tick)
             if tick is not None and tick.over:
                 self.ended = True
-            elif tick is not None and tick.k > self.delivered and all(t.k < tick.k for t in self.ticks):
-                self.ticks.append(tick)  # a tick from the past (a duplicate) is ignored
+            elif tick is not None:
+                self._queue(d, tick)
         elif d.tag == "map":
             snap = self.bus.decode(d, MapSnapshot)
             if snap is not None:
@@ -100,9 +100,22 @@ class RadioNode:
                 return None
             if d.key.rsplit("/", 1)[-1] != str(frame.src):
                 self.bus.drops.add(d.key, "wrong-sender")
+            elif frame.k < self.delivered:  # its tick has been delivered: too late
+                self.bus.drops.add(d.key, "stale")
+            elif any(f.seq == frame.seq and f.src == frame.src for f in self.frames.get(frame.k, ())):
+                self.bus.drops.add(d.key, "duplicate")
             else:
                 self.frames[frame.k].append(frame)
         return None
+
+    def _queue(self, d: Delivery, tick: Tick) -> None:
+        """Ticks wait in order of k; one already delivered or already waiting is dropped."""
+        if tick.k <= self.delivered:
+            self.bus.drops.add(d.key, "stale")
+        elif any(t.k == tick.k for t in self.ticks):
+            self.bus.drops.add(d.key, "duplicate")
+        else:
+            self.ticks = sorted([*self.ticks, tick], key=lambda t: t.k)
 
     def _take_map(self, snap: MapSnapshot) -> None:
         self.maps[snap.version] = grid_of(snap)

@@ -175,10 +175,13 @@ class WorldNode:
                 self._take_fault(fault)
             return None
         cmd = self.bus.decode(d, Command)
-        if cmd is None or k is None or cmd.k != k:
+        if cmd is None:
             return None
         if d.key.rsplit("/", 1)[-1] != str(cmd.agent):
             self.bus.drops.add(d.key, "wrong-sender")
+            return None
+        if k is None or cmd.k != k:  # late (after a deadline), or of no tick at all
+            self.bus.drops.add(d.key, "stale")
             return None
         return cmd
 
