@@ -239,6 +239,13 @@ class Telemetry(Message):
     step_ms: float = Field(0.0, ge=0)
 
 
+class Stop(Message):
+    """The operator ends the trial now (on ctl/stop); the result says why."""
+
+    TYPE: ClassVar[str] = "stop"
+    reason: str = Field("stopped by operator", max_length=200)
+
+
 MESSAGE_TYPES: dict[str, type[Message]] = {
     m.TYPE: m
     for m in (
@@ -256,5 +263,6 @@ MESSAGE_TYPES: dict[str, type[Message]] = {
         TrialEnd,
         LinkGraph,
         Telemetry,
+        Stop,
     )
 }

@@ -27,6 +27,7 @@ from protocol.messages import (
     Observation,
     Packet,
     RxBatch,
+    Stop,
     Telemetry,
     Tick,
     TrialEnd,
@@ -190,6 +191,7 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         mode=st.text(max_size=8),
         step_ms=NONNEG,
     ),
+    Stop: st.builds(Stop, reason=st.text(max_size=200)),
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
 _PLAN = GroupPlan(
@@ -284,6 +286,7 @@ SAMPLES: dict[type[Message], Message] = {
     Telemetry: Telemetry(
         k=3, agent=0, x=1.0, y=2.0, waypoint=(3.0, 4.0), status="active", mode="chain", step_ms=2.5
     ),
+    Stop: Stop(reason="enough"),
 }
 
 

@@ -6,58 +6,16 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from procs import free_endpoint, processes_of, relink, start
 
 from deploy.recording import read_recording
 from protocol.codec import decode
 from protocol.comms import BASE, comm_graph
 from protocol.messages import LinkGraph, MapSnapshot, Tick
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def relink(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
-    )
-
-
-def start(*args: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "deploy.cli", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
-
-
-def processes_of(marker: str) -> list[int]:
-    """Pids of live processes with this argument (every child of a run names its endpoint)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            argv = (entry / "cmdline").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().split()[2]
-        except OSError:
-            continue
-        if marker.encode() in argv and state != "Z":
-            pids.append(int(entry.name))
-    return pids
 
 
 def without_wall(result: dict) -> dict:

@@ -4,14 +4,13 @@ unknown sessions, and an access control under which an agent can say only its ow
 from __future__ import annotations
 
 import json
-import socket
 import stat
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from procs import ROOT, free_endpoint
 
 from protocol.bus import Bus
 from protocol.keys import Keys
@@ -25,14 +24,6 @@ from protocol.security import (
     write_secrets,
 )
 from protocol.session import SessionError, open_session
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def test_secrets_are_private_to_their_owner(tmp_path):

@@ -19,7 +19,7 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
-from protocol.messages import Command, Fault, MapSnapshot, TrialEnd, WorldState
+from protocol.messages import Command, Fault, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
 from protocol.security import Credentials
 from world_sim.scenario import ChangeEvent, Scenario, mission_of
@@ -167,7 +167,9 @@ class WorldNode:
                     self._take_fault(Fault(kind="radio-off", agent=int(ident)))
             return None
         if d.tag == "stop":
-            self.stopped = "stopped by operator"
+            stop = self.bus.decode(d, Stop)
+            if stop is not None:
+                self.stopped = stop.reason or "stopped by operator"
             return None
         if d.tag == "fault":
             fault = self.bus.decode(d, Fault)
