@@ -89,9 +89,16 @@ class Supervisor:
         self.expected.add(name)
 
     def failed(self) -> Child | None:
-        return next(
-            (c for c in self.children if c.proc.poll() is not None and c.name not in self.expected), None
-        )
+        """A child whose end ends the run. Agents may die (robots are lost: the world leaves
+        them where they stopped, radio off, and the team goes on); anything else may not."""
+        for c in self.children:
+            if c.proc.poll() is None or c.name in self.expected:
+                continue
+            if not c.name.startswith("agent-"):
+                return c
+            self.expected.add(c.name)
+            print(f"relink: {c.name} {ended(c)}; the trial goes on without it", file=sys.stderr)
+        return None
 
     def stop(self, grace_s: float = 5.0, last: str = "router") -> None:
         """Give the children `grace_s` to exit on their own (they do on `sim/end`), then
@@ -108,6 +115,11 @@ class Supervisor:
                 _wait_or(c.proc, 3.0, c.proc.kill)
         for c in self.children:
             c.proc.wait()
+
+
+def ended(child: Child) -> str:
+    code = child.proc.returncode
+    return f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
 
 
 def _wait_or(proc: subprocess.Popen, timeout: float, then: Callable[[], None]) -> None:
@@ -259,10 +271,8 @@ def _supervise(
                     if d.key == keys.end() and (end := bus.decode(d, TrialEnd)) is not None:
                         return end.result
                     d = bus.recv(timeout=0.1)
-                code = dead.proc.returncode
-                how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
-                where = f" (logs in {sup.log_dir})"
-                raise LaunchError(f"{dead.name} {how} before the trial ended{where}:\n{log_tail(dead.log)}")
+                how = f"{dead.name} {ended(dead)} before the trial ended (logs in {sup.log_dir})"
+                raise LaunchError(f"{how}:\n{log_tail(dead.log)}")
     finally:
         if recorder is not None:
             recorder.close()

@@ -4,10 +4,6 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import time
-from pathlib import Path
 
 import pytest
 from procs import free_endpoint, processes_of, relink, start
@@ -185,35 +181,6 @@ def test_monitor_sees_the_ticks_and_agents_of_a_running_system(tmp_path):
     assert ks[-1] == json.loads(out)["ticks"]
     assert ks[0] == 0  # attached before the run started, it saw every tick
     assert "SUCCESS" in mon_out  # the monitor printed the result it saw on sim/end
-
-
-def test_killing_a_child_ends_the_run_with_a_message_and_no_leftover(tmp_path):
-    ep, logs = free_endpoint(), tmp_path / "out"
-    run = start(
-        "run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--realtime", "1", "--out", str(logs)
-    )
-    try:
-        world_log = logs / "logs" / "world.log"
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and "tick 0" not in (
-            world_log.read_text() if world_log.exists() else ""
-        ):
-            time.sleep(0.2)
-        assert "tick 0" in world_log.read_text()
-        victim = [p for p in processes_of(ep) if b"--id\x003\x00" in Path(f"/proc/{p}/cmdline").read_bytes()]
-        assert len(victim) == 1
-        os.kill(victim[0], signal.SIGKILL)
-        _, err = run.communicate(timeout=60)
-    finally:
-        if run.poll() is None:
-            run.kill()
-    assert run.returncode == 2
-    assert "agent-3 was killed by signal 9 before the trial ended" in err
-    assert "Traceback" not in err
-    deadline = time.monotonic() + 10
-    while processes_of(ep) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert processes_of(ep) == []
 
 
 def test_an_injected_agent_kill_leaves_the_run_going_without_it(tmp_path):
