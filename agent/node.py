@@ -21,7 +21,7 @@ from protocol.bus import Bus, Delivery
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
-from protocol.messages import Command, Fault, Frame, Observation, RxBatch, Telemetry, Tick
+from protocol.messages import Command, Fault, Frame, Heartbeat, Observation, RxBatch, Telemetry, Tick
 from protocol.security import Credentials
 
 log = logging.getLogger("relink.agent")
@@ -33,6 +33,7 @@ class NodeOptions:
     connect: tuple[str, ...] = ()
     credentials: Credentials | None = None  # None: an open bus (no authentication)
     startup_s: float = 60.0
+    rejoin: bool = False  # join a trial already running (a lost agent restarted)
 
 
 class AgentNode:
@@ -44,6 +45,7 @@ class AgentNode:
         self.rx: dict[int, RxBatch] = {}
         self.exit_code: int | None = None
         self.last_k = -1  # the last tick stepped
+        self.first_k: int | None = None  # the first tick seen
 
     @property
     def role(self) -> str:
@@ -66,12 +68,18 @@ class AgentNode:
             self.brain = BaseStation(mission) if me == BASE else Brain(me, mission)
             self.mission = mission
             bus.announce(keys.alive(self.role, me))
+            self._turned = time.monotonic()
+            bus.beat(keys.heartbeat(me), self._heartbeat)
             while self.exit_code is None:
+                self._turned = time.monotonic()
                 d = bus.recv(timeout=1.0)
                 if d is not None:
                     self._handle(d)
                 self._step_ready()
             return self.exit_code
+
+    def _heartbeat(self) -> bytes:
+        return encode(Heartbeat(node=self.me, k=self.last_k, busy_s=time.monotonic() - self._turned))
 
     def _handle(self, d: Delivery) -> None:
         if d.tag == "world":
@@ -82,6 +90,14 @@ class AgentNode:
             tick = self.bus.decode(d, Tick)
             if tick is None:
                 return
+            if self.first_k is None:
+                self.first_k = tick.k
+                if tick.k > 0 and not self.options.rejoin and not tick.over:
+                    log.error("the trial is at tick %d already: join a running trial with --rejoin", tick.k)
+                    self.exit_code = 2
+                    return
+                if tick.k > 0:
+                    log.info("rejoining at tick %d: the belief comes from the neighbours met", tick.k)
             for fault in tick.faults:
                 if fault.agent == self.me:
                     self._suffer(fault)

@@ -187,7 +187,9 @@ def cmd_agent(args) -> int:
     from agent.node import NodeOptions, run_node
 
     _processes_log()
-    options = NodeOptions(run=args.run, connect=_connect(args), credentials=_credentials(args))
+    options = NodeOptions(
+        run=args.run, connect=_connect(args), credentials=_credentials(args), rejoin=args.rejoin
+    )
     return run_node(args.id, options)
 
 
@@ -381,6 +383,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("agent", help="one agent (robot) process")
     p.add_argument("--id", type=int, required=True, help="agent id, 0..N-1")
+    p.add_argument(
+        "--rejoin",
+        action="store_true",
+        help="join a running trial (a lost agent restarted): belief from its neighbours",
+    )
     _add_node_args(p)
     p.set_defaults(func=cmd_agent)
 

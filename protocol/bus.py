@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import queue
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -54,6 +55,8 @@ class Bus:
         self.drops = Drops(name)
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._entities: list = []
+        self._stop = threading.Event()
+        self._beating: threading.Thread | None = None
         self._parent = os.getppid() if os.environ.get(SUPERVISED_ENV) == str(os.getppid()) else None
 
     # -- receiving ---------------------------------------------------------------------
@@ -127,8 +130,26 @@ class Bus:
                 return reply.ok.payload.to_bytes()
         return None
 
+    def beat(self, key: str, payload: Callable[[], bytes], period_s: float = 0.5) -> None:
+        """Publish `payload()` on `key` every `period_s` from a thread of its own, until closed."""
+        pub = self.session.declare_publisher(key)
+        self._entities.append(pub)
+
+        def loop() -> None:
+            while not self._stop.wait(period_s):
+                try:
+                    pub.put(payload())
+                except zenoh.ZError:
+                    return
+
+        self._beating = threading.Thread(target=loop, name=f"{self.name} heartbeat", daemon=True)
+        self._beating.start()
+
     # -- lifetime ----------------------------------------------------------------------
     def close(self) -> None:
+        self._stop.set()
+        if self._beating is not None:
+            self._beating.join()
         if self.session.is_closed():
             return
         for ent in [*self._entities, *self._publishers.values()]:

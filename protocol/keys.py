@@ -53,6 +53,9 @@ class Keys:
     def agent_status(self, agent: int | str) -> str:
         return f"{self.root}/agent/{agent}/status"
 
+    def heartbeat(self, node: int | str) -> str:
+        return f"{self.root}/agent/{node}/beat"
+
     def ctl(self, name: str) -> str:
         return f"{self.root}/ctl/{name}"
 

@@ -239,6 +239,17 @@ class Telemetry(Message):
     step_ms: float = Field(0.0, ge=0)
 
 
+class Heartbeat(Message):
+    """A node is alive and its main loop is turning: sent every half second from a thread of
+    its own, so a process that is stopped (SIGSTOP) falls silent and one whose main loop is
+    stuck says for how long (`busy_s`). Liveliness alone sees neither."""
+
+    TYPE: ClassVar[str] = "beat"
+    node: int = Field(ge=-1)
+    k: int = Field(ge=-1)  # the last tick it stepped (-1: none yet)
+    busy_s: float = Field(0.0, ge=0)  # since its main loop last came round
+
+
 class Stop(Message):
     """The operator ends the trial now (on ctl/stop); the result says why."""
 
@@ -263,6 +274,7 @@ MESSAGE_TYPES: dict[str, type[Message]] = {
         TrialEnd,
         LinkGraph,
         Telemetry,
+        Heartbeat,
         Stop,
     )
 }

@@ -68,7 +68,9 @@ class Grant:
 
 def grants(n_agents: int) -> dict[str, Grant]:
     def node(i: int) -> Grant:
-        pub = (f"radio/tx/{i}", f"sim/cmd/{i}") + (() if i == BASE else (f"agent/{i}/status",))
+        pub = (f"radio/tx/{i}", f"sim/cmd/{i}", f"agent/{i}/beat") + (
+            () if i == BASE else (f"agent/{i}/status",)
+        )
         sub = (f"radio/rx/{i}", "sim/tick") + (() if i == BASE else (f"sim/obs/{i}",))
         role = "base" if i == BASE else "agent"
         return Grant(publish=pub, subscribe=sub, query=("sim/mission",), token=(f"alive/{role}/{i}",))
@@ -82,7 +84,7 @@ def grants(n_agents: int) -> dict[str, Grant]:
     )
     out["world"] = Grant(
         publish=("sim/tick", "sim/obs/*", "sim/state", "sim/map", "sim/end"),
-        subscribe=("sim/cmd/*", "ctl/**"),
+        subscribe=("sim/cmd/*", "agent/*/beat", "ctl/**"),
         serve=("sim/mission", "sim/map"),
         token=("alive/world/0",),
         watch=("alive/**",),

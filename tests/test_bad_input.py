@@ -29,6 +29,7 @@ from protocol.messages import (
     Command,
     Fault,
     Frame,
+    Heartbeat,
     MapSnapshot,
     Observation,
     Packet,
@@ -83,7 +84,7 @@ def agent_node(me: int = 0) -> AgentNode:
     node.bus = FakeBus(f"agent {me}")
     node.brain = Brain(me, MISSION)
     node.mission = MISSION
-    node.last_k = 5
+    node.last_k, node.first_k = 5, 0  # running since tick 0, stepped up to tick 5
     return node
 
 
@@ -106,6 +107,7 @@ VALID = {
     "cmd": Command(k=0, agent=0, x=1.0, y=1.0),
     "tx": Frame(src=0, seq=0, k=0, payload=b"x"),
     "fault": Fault(kind="link-loss", p=0.5),
+    "beat": Heartbeat(node=0, k=3, busy_s=0.1),
     "map": MapSnapshot(version=3, k=0, rows=1, cols=1, resolution=1.0, origin=(0.0, 0.0), occupied=b"\x00"),
 }
 
@@ -135,6 +137,7 @@ def _mutate(body: dict, data) -> dict:
 
 
 EXPECTED = {
+    "beat": Heartbeat,
     "tick": Tick,
     "obs": Observation,
     "rx": RxBatch,
@@ -181,6 +184,7 @@ def state_of(node) -> str:
             (
                 sorted(node.alive),
                 sorted(node.dead),
+                node.beats,
                 node.faults,
                 node.stopped,
                 w.k,
@@ -194,7 +198,7 @@ def state_of(node) -> str:
 
 
 NODES = {
-    "world": (world_node, {"cmd": KEYS.cmd(0), "fault": KEYS.ctl("fault")}),
+    "world": (world_node, {"cmd": KEYS.cmd(0), "fault": KEYS.ctl("fault"), "beat": KEYS.heartbeat(0)}),
     "radio": (radio_node, {"tick": KEYS.tick(), "tx": KEYS.radio_tx(0), "map": KEYS.map()}),
     "agent": (agent_node, {"tick": KEYS.tick(), "obs": KEYS.obs(0), "rx": KEYS.radio_rx(0)}),
 }
@@ -340,3 +344,23 @@ def test_packets_with_bad_contents_are_counted_per_source():
         ("node 2", "wrong-type"): 1,
     }
     assert BASE in kn.held
+
+
+def test_a_heartbeat_counts_only_on_its_own_key():
+    node = world_node()
+    node._handle(Delivery("beat", KEYS.heartbeat(1), encode(VALID["beat"])), 0)  # agent 0's beat on 1's key
+    assert node.beats == {}
+    assert node.bus.drops.counts == {(KEYS.heartbeat(1), "wrong-sender"): 1}
+    node._handle(Delivery("beat", KEYS.heartbeat(0), encode(VALID["beat"])), 0)
+    assert list(node.beats) == [0]
+
+
+def test_a_new_agent_process_joins_a_running_trial_only_with_rejoin():
+    late = AgentNode(0, NodeOptions())
+    late.bus = FakeBus("agent 0")
+    late._handle(Delivery("tick", KEYS.tick(), encode(VALID["tick"])))  # tick 9: the trial runs
+    assert late.exit_code == 2
+    rejoining = AgentNode(0, NodeOptions(rejoin=True))
+    rejoining.bus = FakeBus("agent 0")
+    rejoining._handle(Delivery("tick", KEYS.tick(), encode(VALID["tick"])))
+    assert rejoining.exit_code is None and rejoining.first_k == 9

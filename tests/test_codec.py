@@ -21,6 +21,7 @@ from protocol.messages import (
     Fault,
     Frame,
     GroupPlan,
+    Heartbeat,
     LinkGraph,
     MapSnapshot,
     Message,
@@ -192,6 +193,7 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         step_ms=NONNEG,
     ),
     Stop: st.builds(Stop, reason=st.text(max_size=200)),
+    Heartbeat: st.builds(Heartbeat, node=NODE, k=st.integers(-1, 2**63 - 1), busy_s=NONNEG),
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
 _PLAN = GroupPlan(
@@ -287,6 +289,7 @@ SAMPLES: dict[type[Message], Message] = {
         k=3, agent=0, x=1.0, y=2.0, waypoint=(3.0, 4.0), status="active", mode="chain", step_ms=2.5
     ),
     Stop: Stop(reason="enough"),
+    Heartbeat: Heartbeat(node=2, k=7, busy_s=0.3),
 }
 
 

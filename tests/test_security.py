@@ -71,6 +71,7 @@ def test_the_acl_denies_by_default_and_names_every_role():
     assert by_id["agent0-publish"]["key_exprs"] == [
         "relink/r/radio/tx/0",
         "relink/r/sim/cmd/0",
+        "relink/r/agent/0/beat",
         "relink/r/agent/0/status",
     ]
     assert not any(k.startswith("relink/r/ctl") for k in by_id["agent0-publish"]["key_exprs"])

@@ -19,7 +19,7 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
-from protocol.messages import Command, Fault, MapSnapshot, Stop, TrialEnd, WorldState
+from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
 from protocol.security import Credentials
 from world_sim.scenario import ChangeEvent, Scenario, mission_of
@@ -38,6 +38,7 @@ class WorldOptions:
     connect: tuple[str, ...] = ()
     credentials: Credentials | None = None  # None: an open bus (no authentication)
     deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
+    hang_s: float = 2.0  # an agent whose heartbeat stops this long is hung: not waited for
     startup_s: float = 60.0  # every process must be up by then
     realtime: float | None = None  # tick on the wall clock at this factor (gives up equivalence)
 
@@ -71,7 +72,8 @@ class WorldNode:
         self.map_bytes = b""
         self.map_bytes_version = -1
         self.alive: set[str] = set()
-        self.dead: set[int] = set()
+        self.dead: set[int] = set()  # agents not waited for: gone, or hung
+        self.beats: dict[int, tuple[float, float]] = {}  # agent -> (arrival, busy_s) of its last beat
         self.faults: list[Fault] = []
         self.stopped = ""
 
@@ -86,6 +88,7 @@ class WorldNode:
             bus.subscribe(keys.cmd("*"), "cmd")
             bus.subscribe(keys.ctl("fault"), "fault")
             bus.subscribe(keys.ctl("stop"), "stop")
+            bus.subscribe(keys.heartbeat("*"), "beat")
             bus.watch_alive(f"{keys.root}/alive/**")
             bus.announce(keys.alive("world", 0))
             tick, observations = world.reset()
@@ -139,17 +142,57 @@ class WorldNode:
         deadline = t0 + budget
         commands: dict[int, Command] = {}
         while not self.stopped:
+            self._catch_hung(k)
             waiting = {BASE, *range(self.world.n)} - self.dead - set(commands)
             if not waiting:
                 break
-            d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
-            if d is None:
+            now = time.monotonic()
+            if now >= deadline:
                 log.warning("tick %d: no command from %s within %.1f s", k, sorted(waiting), budget)
                 return commands, sorted(waiting - {BASE})
-            cmd = self._handle(d, k)
-            if cmd is not None:
+            d = self.bus.recv(timeout=min(0.25, deadline - now))  # round often: hearts may stop
+            cmd = None if d is None else self._handle(d, k)
+            if cmd is not None and cmd.agent not in self.dead:
                 commands[cmd.agent] = cmd
         return commands, []
+
+    def _catch_hung(self, k: int) -> None:
+        """An agent whose heartbeat stopped (a stopped process) or whose main loop has been
+        stuck longer than a tick's deadline is not waited for: it stays where it is, radio
+        off, until its heart beats again with its loop turning."""
+        now = time.monotonic()
+        for i, (at, busy) in sorted(self.beats.items()):
+            if i in self.dead:
+                continue
+            silent, stuck = now - at, busy + (now - at)
+            if silent > self.options.hang_s or stuck > self.options.deadline_s:
+                why = (
+                    f"no heartbeat for {silent:.1f} s"
+                    if silent > self.options.hang_s
+                    else f"stuck {stuck:.0f} s"
+                )
+                log.warning(
+                    "tick %d: agent %d is not responding (%s): it stays where it is, radio off", k, i, why
+                )
+                self.dead.add(i)
+                self.world.inject("agent-hung", f"agent={i}")
+                self._take_fault(Fault(kind="radio-off", agent=i))
+
+    def _beat(self, d: Delivery) -> None:
+        beat = self.bus.decode(d, Heartbeat)
+        if beat is None or beat.node < 0 or beat.node >= self.world.n:
+            return
+        if d.key.rsplit("/", 2)[-2] != str(beat.node):
+            self.bus.drops.add(d.key, "wrong-sender")
+            return
+        i = beat.node
+        self.beats[i] = (time.monotonic(), beat.busy_s)
+        if i in self.dead and f"agent/{i}" in self.alive and beat.busy_s < 1.0:
+            # a process that was stopped and runs again, or a new one (--rejoin) for a lost agent
+            log.warning("agent %d is responding again: it rejoins the trial, radio on", i)
+            self.dead.discard(i)
+            self.world.inject("agent-back", f"agent={i}")
+            self._take_fault(Fault(kind="radio-on", agent=i))
 
     def _handle(self, d: Delivery, k: int | None) -> Command | None:
         """One delivery; returns a command of tick k from the node its key names."""
@@ -165,6 +208,9 @@ class WorldNode:
                     log.warning("agent %s is gone (liveliness lost): it stays where it is, radio off", ident)
                     self.world.inject("agent-dead", f"agent={ident}")
                     self._take_fault(Fault(kind="radio-off", agent=int(ident)))
+            return None
+        if d.tag == "beat":
+            self._beat(d)
             return None
         if d.tag == "stop":
             stop = self.bus.decode(d, Stop)

@@ -49,6 +49,7 @@ class World:
         self._events = sorted(self.scenario.events, key=lambda e: e.t)
         self._next_event = 0
         self.faults: list[FaultRecord] = []
+        self.lost: set[int] = set()  # agents whose process is gone or hung: they relay nothing
         self.outcome: str | None = None
         self.end_time: float | None = None
         self._apply_events()
@@ -65,7 +66,7 @@ class World:
                 continue  # a stale or misaddressed command moves nobody
             self.status[i] = cmd.status
             self._move(i, (cmd.x, cmd.y), limit)
-        concluded = all(self.status[i] in CONCLUDED for i in self.positions)
+        concluded = all(self.status[i] in CONCLUDED for i in self.positions if i not in self.lost)
         conclude_time = self.t
         self.k += 1
         self._apply_events()
@@ -80,6 +81,9 @@ class World:
     def inject(self, kind: str, detail: str = "", event: ChangeEvent | None = None) -> None:
         """Record a fault injected now; a map fault (`event`) changes the truth on the next step."""
         self.faults.append(FaultRecord(k=self.k, t=self.t, kind=kind, detail=detail))
+        if kind in ("agent-dead", "agent-hung", "agent-back"):
+            agent = int(detail.removeprefix("agent="))
+            (self.lost.discard if kind == "agent-back" else self.lost.add)(agent)
         if event is not None:
             if event.kind in ("door-close", "door-open") and event.door not in self.scenario.world.door_names:
                 raise ValueError(f"unknown door {event.door!r}")
@@ -128,7 +132,8 @@ class World:
             self._revealed_version = -1
 
     def _account(self) -> None:
-        if self.metrics.update(self.t, self.truth, self.positions) and self.outcome is None:
+        working = {i: p for i, p in self.positions.items() if i not in self.lost}
+        if self.metrics.update(self.t, self.truth, working) and self.outcome is None:
             self.outcome, self.end_time = "success", self.t
 
     def _tick(self, frames_sent: dict[int, int]) -> Tick:
