@@ -46,6 +46,7 @@ class AgentNode:
         self.exit_code: int | None = None
         self.last_k = -1  # the last tick stepped
         self.first_k: int | None = None  # the first tick seen
+        self.tick_k = -1  # the newest tick seen
 
     @property
     def role(self) -> str:
@@ -98,6 +99,9 @@ class AgentNode:
                     return
                 if tick.k > 0:
                     log.info("rejoining at tick %d: the belief comes from the neighbours met", tick.k)
+            if tick.k <= self.tick_k and not tick.over:
+                return  # said again (a radio restarted): its faults are suffered already
+            self.tick_k = tick.k
             for fault in tick.faults:
                 if fault.agent == self.me:
                     self._suffer(fault)

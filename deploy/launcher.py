@@ -55,11 +55,16 @@ class LaunchOptions:
     secrets: Path | None = None  # where the run's credentials are kept (default: run_dir/secrets)
 
 
+RADIO_RESTARTS = 3  # times a dead radio is started again within one run
+
+
 @dataclass
 class Child:
     name: str
     proc: subprocess.Popen
     log: Path
+    args: tuple[str, ...] = ()
+    restarts: int = 0
 
 
 @dataclass
@@ -70,9 +75,9 @@ class Supervisor:
     children: list[Child] = field(default_factory=list)
     expected: set[str] = field(default_factory=set)
 
-    def start(self, name: str, args: Sequence[str]) -> Child:
+    def start(self, name: str, args: Sequence[str], restarts: int = 0) -> Child:
         log = self.log_dir / f"{name}.log"
-        with open(log, "wb") as fh:
+        with open(log, "ab" if restarts else "wb") as fh:
             proc = subprocess.Popen(
                 [sys.executable, "-m", "deploy.cli", *args],
                 stdout=fh,
@@ -80,7 +85,7 @@ class Supervisor:
                 stdin=subprocess.DEVNULL,
                 env={**os.environ, "PYTHONUNBUFFERED": "1", SUPERVISED_ENV: str(os.getpid())},
             )
-        child = Child(name, proc, log)
+        child = Child(name, proc, log, tuple(args), restarts)
         self.children.append(child)
         return child
 
@@ -91,8 +96,14 @@ class Supervisor:
     def failed(self) -> Child | None:
         """A child whose end ends the run. Agents may die (robots are lost: the world leaves
         them where they stopped, radio off, and the team goes on); anything else may not."""
-        for c in self.children:
+        for c in list(self.children):
             if c.proc.poll() is None or c.name in self.expected:
+                continue
+            if c.name == "radio" and c.proc.returncode != 0 and c.restarts < RADIO_RESTARTS:
+                # the world waits for a radio (bounded) and the trial goes on with the new one
+                print(f"relink: the radio {ended(c)}; restarting it", file=sys.stderr)
+                self.children.remove(c)
+                self.start(c.name, c.args, c.restarts + 1)
                 continue
             if not c.name.startswith("agent-"):
                 return c

@@ -79,13 +79,13 @@ def grants(n_agents: int) -> dict[str, Grant]:
     out["radio"] = Grant(
         publish=("radio/rx/*", "radio/links"),
         subscribe=("radio/tx/*", "sim/tick", "sim/map"),
-        query=("sim/mission", "sim/map"),
+        query=("sim/mission", "sim/map", "sim/tick"),
         token=("alive/radio/0",),
     )
     out["world"] = Grant(
         publish=("sim/tick", "sim/obs/*", "sim/state", "sim/map", "sim/end"),
         subscribe=("sim/cmd/*", "agent/*/beat", "ctl/**"),
-        serve=("sim/mission", "sim/map"),
+        serve=("sim/mission", "sim/map", "sim/tick"),
         token=("alive/world/0",),
         watch=("alive/**",),
     )

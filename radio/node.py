@@ -67,6 +67,9 @@ class RadioNode:
             if snap:
                 self._take_map(decode(snap, MapSnapshot))
             bus.announce(keys.alive("radio", 0))
+            current = bus.fetch(keys.tick())  # restarted mid-trial: the tick now being collected
+            if current:
+                self._handle(Delivery("tick", keys.tick(), current))
             waited_since: float | None = None
             while not self.ended:
                 d = bus.recv(timeout=0.5)
@@ -130,6 +133,10 @@ class RadioNode:
                     except DecodeError:
                         pass
             return False
+        if self.delivered < 0 and tick.k > 0:
+            return (
+                True  # a radio (re)started mid-trial: the frames of the tick before went to its predecessor
+            )
         have = Counter(f.src for f in self.frames.get(tick.k - 1, ()))
         if all(have[src] >= n for src, n in tick.frames_sent.items()):
             return True

@@ -240,3 +240,29 @@ def test_a_killed_agent_restarted_with_rejoin_takes_part_again(tmp_path):
     assert len(set(poses)) > 5  # it moves again
     assert heard > 5  # and its frames reach its neighbours (and theirs reach it)
     assert _gone(ep, 10) == []
+
+
+def test_the_radio_killed_mid_trial_is_restarted_and_the_trial_goes_on(tmp_path):
+    """SIGKILL to the radio: the launcher starts it again, the new radio asks the world for the
+    tick being collected, and the trial goes on; the world never stepped without it, so the
+    world's part of the result (the Full team does not depend on one tick of frames) is the
+    one of an undisturbed run."""
+    ep, out = free_endpoint(), tmp_path / "run"
+    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--out", str(out), "--json")
+    try:
+        _started(out / "logs")
+        time.sleep(0.5)
+        os.kill(_pid_of(ep, "radio"), signal.SIGKILL)
+        run_out, run_err = run.communicate(timeout=240)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 0, run_err
+    assert "the radio was killed by signal 9; restarting it" in run_err
+    world_log = (out / "logs" / "world.log").read_text()
+    assert "no command from" not in world_log  # nobody stalled: the world waited
+    inproc = relink("run", "--inproc", "--seed", "8", "--strategy", "full", "--json")
+    got, want = without_wall(json.loads(run_out)), without_wall(json.loads(inproc.stdout))
+    got.pop("faults", None)  # a restart the world noticed is recorded there
+    assert got == want
+    assert _gone(ep, 10) == []

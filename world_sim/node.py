@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from protocol.bootstrap import packed
@@ -39,6 +40,7 @@ class WorldOptions:
     credentials: Credentials | None = None  # None: an open bus (no authentication)
     deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
     hang_s: float = 2.0  # an agent whose heartbeat stops this long is hung: not waited for
+    radio_wait_s: float = 30.0  # how long the trial waits for a radio that is gone to come back
     startup_s: float = 60.0  # every process must be up by then
     realtime: float | None = None  # tick on the wall clock at this factor (gives up equivalence)
 
@@ -71,6 +73,7 @@ class WorldNode:
         self.mission_bytes = mission_of(scenario, config).to_bytes()
         self.map_bytes = b""
         self.map_bytes_version = -1
+        self.tick_bytes: bytes | None = None  # the tick being collected, once ticking
         self.alive: set[str] = set()
         self.dead: set[int] = set()  # agents not waited for: gone, or hung
         self.beats: dict[int, tuple[float, float]] = {}  # agent -> (arrival, busy_s) of its last beat
@@ -85,6 +88,7 @@ class WorldNode:
             self.bus = bus
             bus.serve(keys.mission(), lambda: self.mission_bytes)
             bus.serve(keys.map(), lambda: self.map_bytes)
+            bus.serve(keys.tick(), lambda: self.tick_bytes)  # for a radio restarted mid-tick
             bus.subscribe(keys.cmd("*"), "cmd")
             bus.subscribe(keys.ctl("fault"), "fault")
             bus.subscribe(keys.ctl("stop"), "stop")
@@ -102,11 +106,16 @@ class WorldNode:
                 t0 = time.monotonic()
                 if extra_sent:
                     tick = tick.model_copy(update={"frames_sent": {**tick.frames_sent, **extra_sent}})
-                bus.publish(keys.tick(), encode(tick))
-                for i, obs in observations.items():
-                    if i not in self.dead:
-                        bus.publish(keys.obs(i), encode(obs))
-                commands, stalled = self._collect(tick.k, t0, period)
+
+                def publish(tick=tick, observations=observations) -> None:
+                    self.tick_bytes = encode(tick)
+                    bus.publish(keys.tick(), self.tick_bytes)
+                    for i, obs in observations.items():
+                        if i not in self.dead:
+                            bus.publish(keys.obs(i), encode(obs))
+
+                publish()
+                commands, stalled = self._collect(tick.k, t0, period, publish)
                 base_cmd = commands.pop(BASE, None)
                 extra_sent = {BASE: base_cmd.frames_sent if base_cmd else 0}
                 faults = self._apply_faults()
@@ -136,12 +145,19 @@ class WorldNode:
                 raise StartupError(f"not up after {self.options.startup_s:g} s: {missing}")
             self._handle(d, None)
 
-    def _collect(self, k: int, t0: float, period: float | None) -> tuple[dict[int, Command], list[int]]:
+    def _collect(
+        self, k: int, t0: float, period: float | None, resend: Callable[[], None]
+    ) -> tuple[dict[int, Command], list[int]]:
         """Commands of tick k from every live agent and the base, until the deadline."""
         budget = self.options.deadline_s if period is None else min(self.options.deadline_s, period)
         deadline = t0 + budget
         commands: dict[int, Command] = {}
         while not self.stopped:
+            if "radio/0" not in self.alive:
+                if not self._await_radio(k):
+                    break
+                resend()  # the new radio heard nothing of this tick: say it again
+                deadline = time.monotonic() + budget
             self._catch_hung(k)
             waiting = {BASE, *range(self.world.n)} - self.dead - set(commands)
             if not waiting:
@@ -155,6 +171,21 @@ class WorldNode:
             if cmd is not None and cmd.agent not in self.dead:
                 commands[cmd.agent] = cmd
         return commands, []
+
+    def _await_radio(self, k: int) -> bool:
+        """The radio is gone: hold the clock (nothing steps) until one is back, or give up."""
+        log.warning("tick %d: the radio is gone; waiting up to %g s for it", k, self.options.radio_wait_s)
+        deadline = time.monotonic() + self.options.radio_wait_s
+        while "radio/0" not in self.alive and not self.stopped:
+            d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+            if d is None:
+                self.stopped = f"the radio was gone for {self.options.radio_wait_s:g} s"
+                log.error("tick %d: %s; the trial ends", k, self.stopped)
+                return False
+            self._handle(d, None)
+        log.warning("tick %d: a radio is back; the trial goes on", k)
+        self.world.inject("radio-restart", f"k={k}")
+        return not self.stopped
 
     def _catch_hung(self, k: int) -> None:
         """An agent whose heartbeat stopped (a stopped process) or whose main loop has been
