@@ -21,6 +21,17 @@ from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
 UNREACHABLE_COST = 1e9  # large and finite: linear_sum_assignment rejects inf
+# weight (1/m) of the squared distances that break ties between assignments of equal total
+# distance: agents strung along one corridor toward goals further along it cost the same
+# whichever goes where, and an arbitrary pick that flips as they move swaps their goals back
+# and forth at every replan; the squares prefer the order-keeping one (the agent ahead takes
+# the goal ahead), which stays the same as they go
+TIE_BREAK = 1e-4
+# cost (m) taken off the goal an agent already heads for: a replan moves it to another goal
+# only when that saves more than this, so two agents whose costs cross on the way (one sent
+# back to intercept, the other ahead) do not trade goals at each replan and turn round
+STICKY = 10.0
+SAME_GOAL = 1.0  # m: a goal of the new chain this close to an agent's old goal is that goal
 
 NO_PATH = "no-path"  # no path from the base to the goal
 NOT_ENOUGH_AGENTS = "not-enough-agents"  # the chain needs more relays than there are agents
@@ -208,6 +219,7 @@ def plan_chain(
     c_range: float,
     cache: FieldCache | None = None,
     vias: Sequence[Point] = (),
+    prefer: Mapping[int, Point] | None = None,
 ) -> ChainPlan:
     """Alg. 1 for the agents given (their current positions) on the map given.
 
@@ -215,6 +227,8 @@ def plan_chain(
     relays than there are agents, a longer path with fewer turns may not: the paths through
     each of `vias` (door centres, say) are tried in order of length, and the first the team
     can cover is the chain path. This extends the paper's Alg. 1, which gives up there.
+    `prefer` (agent -> the goal it heads for now) makes the assignment keep those goals
+    unless another saves more than STICKY metres.
     """
     cache = cache or FieldCache()
     g = grid
@@ -225,7 +239,16 @@ def plan_chain(
     ids = sorted(agents)
     fields = [goal_field if gj == goal else cache.field(g, gj) for gj in goals]
     cost = np.array([[value_at(f, g, agents[a]) for f in fields] for a in ids])
-    pairs = assign(cost)
+    weighed = np.where(
+        np.isfinite(cost), cost + TIE_BREAK * np.square(np.where(np.isfinite(cost), cost, 0)), cost
+    )
+    for r, a in enumerate(ids):
+        p = (prefer or {}).get(a)
+        if p is not None:
+            for j, gj in enumerate(goals):
+                if distance(gj, p) <= SAME_GOAL and np.isfinite(weighed[r, j]):
+                    weighed[r, j] = max(weighed[r, j] - STICKY, 0.0)
+    pairs = assign(weighed)
     if pairs is None:
         return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
     assignment = {ids[r]: j for r, j in pairs}

@@ -24,6 +24,7 @@ region (see `agent.trapped`) and reports itself trapped.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -45,7 +46,14 @@ OVERDUE_SLACK = 10.0  # s after its predicted arrival an expected agent is looke
 EARLY_INTERCEPT = True  # meet a target on its way (paper); False: where its path ends
 STALL = 15.0  # s at a goal with the chain's neighbours missing before the plan is given up
 REPLAN_EVERY = 25  # ticks: predictions move with time even when information does not
+HANDOVER_SLACK = 2.0  # s: records this recent need not have reached an intercepted agent
+GROUP_MEMORY = 10  # ticks an agent stays in my group after its last link to me
 Leg = tuple[float, float, int]
+
+
+def plan_id(plan: GroupPlan) -> tuple:
+    """What makes two whole-team plans the same plan, whoever tells it."""
+    return (plan.digest, tuple(plan.order), tuple(sorted((a, tuple(g)) for a, g in plan.goals.items())))
 
 
 class PredStrategy(Strategy):
@@ -65,15 +73,28 @@ class PredStrategy(Strategy):
         # the smaller id intercepts; the other keeps its chain and is come to
         self.cycle_fix = brain.mission.cycle_fix
         self.early_intercept = EARLY_INTERCEPT
-        self.abandoned: set[tuple[int, int]] = set()  # whole-team plans given up as stalled
+        self.abandoned: set[tuple] = set()  # whole-team plans given up as stalled
         self._stalled_since: float | None = None
+        self._endorsed: GroupPlan | None = None
         self._optimistic: tuple[tuple, OccupancyGrid] | None = None
         self._no_chain: tuple[tuple, ChainPlan] | None = None
+        self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
+        self._group: tuple[int, set[int]] = (-1, set())
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
+        """Whoever I was connected to during the last GROUP_MEMORY ticks. An agent at the edge
+        of a link (a door jamb, the range limit) drops in and out of it tick by tick; a group
+        that followed it would replan every tick between two plans that move the agent back
+        and forth across that edge, forever. With a memory the group changes only once."""
         b = self.brain
-        return b.node.connected(b.t, b.mission.dt) | {b.me}
+        if self._group[0] != b.k:
+            seen = self._links_seen
+            seen.append((b.k, frozenset(b.node.connected(b.t, b.mission.dt) | {b.me})))
+            while seen[0][0] <= b.k - GROUP_MEMORY:
+                seen.popleft()
+            self._group = (b.k, set().union(*(g for _, g in seen)))
+        return set(self._group[1])
 
     def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
         """Trapped, or looked for at the end of its predicted path and not found there: no
@@ -92,11 +113,17 @@ class PredStrategy(Strategy):
         if self.no_chain():
             return self.concluded(group)
         leader = min(group)
-        plan = self.team_plan()
-        if plan is None and leader != b.me:
+        plan = None
+        if leader != b.me:
+            # the leader decides for its group: a member follows what the leader tells, so a
+            # group never follows two plans (one member a whole-team plan, another its own)
             heard = b.node.plans.get(leader)
             if heard is not None and b.me in heard.routes and b.k - heard.k <= 2 * REPLAN_EVERY:
                 plan = heard
+        if plan is None:
+            plan = self.team_plan()
+            if plan is not None and leader == b.me and plan.leader != b.me:
+                plan = self.endorse(plan)
         if plan is None:
             plan = self.plan_for(group)
         if plan is not self.following:
@@ -160,7 +187,7 @@ class PredStrategy(Strategy):
         if self._stalled_since is None:
             self._stalled_since = b.t
         elif b.t - self._stalled_since > STALL:
-            self.abandoned.add((plan.leader, plan.k))
+            self.abandoned.add(plan_id(plan))
             self._stalled_since = None
 
     def team_plan(self) -> GroupPlan | None:
@@ -174,7 +201,7 @@ class PredStrategy(Strategy):
         whole = [
             p
             for p in candidates
-            if p is not None and p.ok and len(p.routes) >= n and (p.leader, p.k) not in self.abandoned
+            if p is not None and p.ok and len(p.routes) >= n and plan_id(p) not in self.abandoned
         ]
         for plan in sorted(whole, key=lambda p: (p.k, p.leader), reverse=True):
             if self.chain_holds(plan):
@@ -192,6 +219,15 @@ class PredStrategy(Strategy):
         return all(
             distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in zip(hops, hops[1:], strict=False)
         )
+
+    def endorse(self, plan: GroupPlan) -> GroupPlan:
+        """A leader that follows another's whole-team plan tells it as its own (same routes,
+        goals and information digest), refreshed so that its members keep to it."""
+        mine = self._endorsed
+        if mine is None or plan_id(mine) != plan_id(plan) or self.brain.k - mine.k >= REPLAN_EVERY:
+            mine = plan.model_copy(update={"leader": self.brain.me, "k": self.brain.k})
+            self._endorsed = mine
+        return mine
 
     def plan_to_tell(self) -> GroupPlan | None:
         return self.following
@@ -280,13 +316,16 @@ class PredStrategy(Strategy):
         )
 
     def chain_or_optimistic(self, positions) -> ChainPlan:
-        """Alg. 1 on the belief; where that finds no chain, on the optimistic belief."""
-        plan = self.chain_plan(positions)
+        """Alg. 1 on the belief; where that finds no chain, on the optimistic belief. The
+        goals of the plan my group follows are kept where they still fit (see STICKY)."""
+        f = self.following
+        prefer = {a: tuple(g) for a, g in f.goals.items()} if f is not None and f.ok else None
+        plan = self.chain_plan(positions, prefer=prefer)
         if not plan.ok:
             grid = self.brain.belief.grid
             optimistic = self.optimistic(grid)
             if optimistic is not grid:
-                plan = self.chain_plan(positions, optimistic)
+                plan = self.chain_plan(positions, optimistic, prefer=prefer)
         return plan
 
     def seek_unaccounted(self, group: set[int], grid: OccupancyGrid) -> GroupPlan | None:
@@ -426,6 +465,14 @@ class PredStrategy(Strategy):
         )
 
     # -- acting -------------------------------------------------------------------------
+    def handed_over(self, target: int) -> bool:
+        """Whether the target is known to hold my records (but the last HANDOVER_SLACK s of
+        them): an interception is done when the news is delivered, not when a link flickers
+        on for a tick at the edge of the range, nor while the group remembers the target."""
+        b = self.brain
+        theirs = b.node.held.get(target, {})
+        return all(theirs.get(o, -1.0) >= t - HANDOVER_SLACK for o, t in b.belief.held.items())
+
     def follow_legs(self, group: set[int]):
         """Along the legs of my route. A leg's path is on the belief, or where the belief
         has none, on the optimistic belief (an unseen door on the way is looked at, and the
@@ -433,8 +480,8 @@ class PredStrategy(Strategy):
         b = self.brain
         while self.legs:
             x, y, target = self.legs[0]
-            if target >= 0 and target in group and len(self.legs) > 1:
-                self.legs.pop(0)  # found: the information is handed over by the radio
+            if target >= 0 and target in group and len(self.legs) > 1 and self.handed_over(target):
+                self.legs.pop(0)  # found, and it holds what we know
                 self.leg_follower = None
                 continue
             key = (x, y, target, b.belief.digest)
