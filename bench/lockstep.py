@@ -14,9 +14,11 @@ from __future__ import annotations
 import argparse
 import socket
 import statistics
+import tempfile
 import threading
 import time
 from collections import defaultdict
+from pathlib import Path
 
 from deploy.launcher import LaunchOptions, launch
 from protocol.bus import Bus
@@ -24,6 +26,7 @@ from protocol.codec import decode
 from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import LinkGraph
+from protocol.security import Credentials, write_secrets
 
 
 def free_endpoint() -> str:
@@ -35,14 +38,16 @@ def free_endpoint() -> str:
 def measure(seed: int, strategy: str, time_limit: float) -> dict:
     ep = free_endpoint()
     config = RunConfig(seed=seed, strategy=strategy, time_limit=time_limit)
+    secrets = write_secrets(Path(tempfile.mkdtemp(prefix="relink-bench-")) / "secrets", "default", 7)
+    options = LaunchOptions(listen=ep, secrets=secrets)  # a secured bus, as users run it
     out: dict = {}
-    runner = threading.Thread(target=lambda: out.update(result=launch(config, LaunchOptions(listen=ep))))
+    runner = threading.Thread(target=lambda: out.update(result=launch(config, options)))
     runner.start()
     keys = Keys("default")
     tick_at: dict[int, float] = {}
     last_rx: dict[int, float] = defaultdict(float)
     radio_ms: list[float] = []
-    with Bus("bench", [ep]) as bus:
+    with Bus("bench", [ep], credentials=Credentials.load(secrets / "monitor.cred")) as bus:
         bus.subscribe(keys.tick(), "tick")
         bus.subscribe(keys.radio_rx("*"), "rx")
         bus.subscribe(keys.radio_links(), "links")

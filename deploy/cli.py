@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from protocol.config import STRATEGIES, RunConfig, TeamConfig
+from protocol.config import STRATEGIES, RadioConfig, RunConfig, TeamConfig
 from protocol.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
@@ -17,6 +17,9 @@ _OPTIONS = {
     "strategy": "--strategy",
     "map": "--map",
     "time_limit": "--time-limit",
+    "loss": "--loss",
+    "latency": "--latency",
+    "bandwidth": "--bandwidth",
 }
 
 
@@ -37,6 +40,11 @@ def _config(args) -> RunConfig:
         goal=goal,
         team=team,
         cycle_fix=not getattr(args, "no_cycle_fix", False),
+        radio=RadioConfig(
+            loss=getattr(args, "loss", 0.0),
+            latency=getattr(args, "latency", 0),
+            bandwidth=getattr(args, "bandwidth", None),
+        ),
         **({"time_limit": args.time_limit} if getattr(args, "time_limit", None) else {}),
     )
 
@@ -73,9 +81,6 @@ def cmd_run(args) -> int:
                 listen=args.listen,
                 out=Path(args.out) / "logs" if args.out else None,
                 timeline=_timeline(args.faults),
-                loss=args.loss,
-                latency=args.latency,
-                bandwidth=args.bandwidth,
                 realtime=args.realtime,
                 run=args.run,
                 record=Path(args.record) if args.record else None,

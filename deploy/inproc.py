@@ -11,6 +11,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from agent.base_station import BaseStation
 from agent.brain import Brain
 from deploy.trials import generate, solvable
@@ -19,7 +21,7 @@ from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.messages import Command, Frame, Observation, RxBatch
 from protocol.results import TrialResult
-from radio.model import Radio
+from radio.model import Radio, RadioSettings
 from world_sim.maps import load_map
 from world_sim.scenario import Scenario, mission_of
 from world_sim.world import World
@@ -54,7 +56,10 @@ def run_trial(
     mission = mission_of(scenario, config)
     brains = {i: Brain(i, mission) for i in range(mission.n_agents)}
     base = BaseStation(mission)
-    radio = Radio(config.team.c_range, ideal=ideal)
+    air = config.radio
+    settings = RadioSettings(loss=air.loss, latency=air.latency, bandwidth=air.bandwidth)
+    # the radio process draws its losses from a generator of the trial's seed: so does this
+    radio = Radio(config.team.c_range, ideal=ideal, settings=settings, rng=np.random.default_rng(config.seed))
     tick, observations = world.reset()
     inboxes: dict[int, list[Frame]] = {n: [] for n in [BASE, *brains]}
     while not world.done:

@@ -43,9 +43,6 @@ class LaunchOptions:
     listen: str = DEFAULT_ENDPOINT
     out: Path | None = None  # keep logs (and scenario, config) here; else a temporary directory
     timeline: Sequence[tuple[float, Fault]] = ()
-    loss: float = 0.0
-    latency: int = 0
-    bandwidth: int | None = None
     deadline_s: float = 10.0
     realtime: float | None = None
     startup_s: float = 90.0
@@ -211,10 +208,11 @@ def launch(
             if options.realtime:
                 world_args += ["--realtime", str(options.realtime)]
             sup.start("world", [*world_args, *common("world")])
-            radio_args = ["radio", "--seed", str(config.seed), "--loss", str(options.loss)]
-            radio_args += ["--latency", str(options.latency)]
-            if options.bandwidth:
-                radio_args += ["--bandwidth", str(options.bandwidth)]
+            air = config.radio
+            radio_args = ["radio", "--seed", str(config.seed), "--loss", str(air.loss)]
+            radio_args += ["--latency", str(air.latency)]
+            if air.bandwidth:
+                radio_args += ["--bandwidth", str(air.bandwidth)]
             sup.start("radio", [*radio_args, *common("radio")])
             sup.start("base", ["base", *common(agent_user(BASE))])
             for i in range(len(scenario.agents)):

@@ -41,6 +41,14 @@ class TrialConfig(_Strict):
         return self
 
 
+class RadioConfig(_Strict):
+    """What the radio does on top of range and line of sight (the emulator's settings)."""
+
+    loss: float = Field(0.0, ge=0.0, le=1.0, description="probability a receiver misses a frame")
+    latency: int = Field(0, ge=0, description="extra ticks a frame spends in the air")
+    bandwidth: int | None = Field(None, gt=0, description="payload bytes a sender may send per tick")
+
+
 class RunConfig(_Strict):
     seed: int = Field(0, ge=0)
     strategy: Strategy = "pred"
@@ -51,6 +59,7 @@ class RunConfig(_Strict):
     goal: tuple[float, float] = (80.0, 80.0)
     team: TeamConfig = TeamConfig()
     trial: TrialConfig = TrialConfig()
+    radio: RadioConfig = RadioConfig()
     cycle_fix: bool = True  # Pred: break mutual interceptions (paper, end of Sect. 5)
 
     @property

@@ -18,12 +18,16 @@ def without_wall(result: dict) -> dict:
     return {k: v for k, v in result.items() if k != "wall_s"}
 
 
-@pytest.mark.parametrize("strategy, seed", [("full", 8), ("pred", 8), ("search", 75)])
-def test_distributed_run_equals_the_in_process_run(strategy, seed, tmp_path):
+@pytest.mark.parametrize(
+    "strategy, seed, loss", [("full", 8, "0"), ("pred", 8, "0"), ("search", 75, "0"), ("pred", 8, "0.3")]
+)
+def test_distributed_run_equals_the_in_process_run(strategy, seed, loss, tmp_path):
+    """Also on a lossy radio: both draw the losses from a generator of the trial's seed."""
     ep = free_endpoint()
-    dist = relink("run", "--seed", str(seed), "--strategy", strategy, "--json", "--listen", ep)
+    args = ("--seed", str(seed), "--strategy", strategy, "--json", "--loss", loss)
+    dist = relink("run", *args, "--listen", ep)
     assert dist.returncode == 0, dist.stderr
-    inproc = relink("run", "--inproc", "--seed", str(seed), "--strategy", strategy, "--json")
+    inproc = relink("run", "--inproc", *args)
     assert inproc.returncode == 0, inproc.stderr
     a, b = json.loads(dist.stdout), json.loads(inproc.stdout)
     assert without_wall(a) == without_wall(b)

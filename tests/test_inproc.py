@@ -73,3 +73,12 @@ def test_full_concludes_infeasible_at_once_on_an_unsolvable_trial(office):
     assert result.solvable is False and result.status == "infeasible"
     assert result.mission_time_s is None and result.chain == []
     assert result.ticks <= 2 and math.isclose(result.distance_m, 0.0)
+
+
+def test_the_in_process_radio_loses_frames_when_told():
+    from deploy.inproc import run_trial
+    from protocol.config import RadioConfig
+
+    clean = run_trial(RunConfig(seed=8, strategy="pred", time_limit=20))
+    lossy = run_trial(RunConfig(seed=8, strategy="pred", time_limit=20, radio=RadioConfig(loss=0.5)))
+    assert clean.model_dump(exclude={"wall_s"}) != lossy.model_dump(exclude={"wall_s"})
