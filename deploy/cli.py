@@ -134,7 +134,10 @@ def cmd_secrets(args) -> int:
     from protocol.security import write_secrets
 
     n = args.agents if args.agents is not None else RunConfig().team.n_agents
-    out = write_secrets(Path(args.dir), args.run, n)
+    try:
+        out = write_secrets(Path(args.dir), args.run, n)
+    except OSError as exc:
+        raise UserError(f"{args.dir}: cannot write credentials ({exc.strerror})") from None
     print(f"wrote credentials for run {args.run!r} ({n} agents) to {out}: <role>.cred, {n + 5} roles")
     return 0
 
@@ -145,13 +148,27 @@ def cmd_router(args) -> int:
     return run_router(args.listen, users_file=args.users, acl_file=args.acl)
 
 
+def _config_file(path: str) -> RunConfig:
+    """A run configuration file (JSON, as the launcher writes it), or one line naming the problem."""
+    from pydantic import ValidationError
+
+    try:
+        return RunConfig.model_validate_json(Path(path).read_text())
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror})") from None
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err.get("loc", ())) or "(top level)"
+        raise UserError(f"{path}: {where}: {err.get('msg')}") from None
+
+
 def cmd_world(args) -> int:
     from world_sim.node import WorldNode, WorldOptions
     from world_sim.scenario import Scenario
 
     _processes_log()
     if args.config:
-        config = RunConfig.model_validate_json(Path(args.config).read_text())
+        config = _config_file(args.config)
     else:
         config = _config(args)
     if args.scenario:

@@ -10,14 +10,28 @@ import threading
 from pathlib import Path
 
 from protocol.bus import SUPERVISED_ENV
-from protocol.session import open_session
+from protocol.session import SessionError, open_session
+
+
+def _acl(path: str) -> dict:
+    try:
+        acl = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise SessionError(f"--acl {path}: cannot read ({exc.strerror})") from None
+    except ValueError as exc:
+        raise SessionError(f"--acl {path}: not JSON ({exc})") from None
+    if not isinstance(acl, dict):
+        raise SessionError(f"--acl {path}: expected a JSON object (a Zenoh access_control block)")
+    return acl
 
 
 def run_router(listen: str, users_file: str | None = None, acl_file: str | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    acl = json.loads(Path(acl_file).read_text()) if acl_file else None
+    acl = _acl(acl_file) if acl_file else None
+    if users_file and not os.access(users_file, os.R_OK):
+        raise SessionError(f"--users {users_file}: cannot read the user list")
     session = open_session("router", listen=[listen], users_file=users_file, acl=acl)
     how = "authenticated, access-controlled" if acl else ("authenticated" if users_file else "open")
     print(f"relink router: listening on {listen} ({how})", flush=True)

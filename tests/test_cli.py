@@ -74,6 +74,12 @@ def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
         (["run", "--inproc", "--seed", "-1"], "seed"),
         (["plot", "--run", "/nonexistent/run"], "not a run directory"),
         (["run", "--inproc", "--base", "0.2", "0.2"], "base"),
+        (["run", "--inproc", "--loss", "1.5"], "--loss 1.5"),
+        (["world", "--config", "/nonexistent/config.json"], "/nonexistent/config.json: cannot read"),
+        (["secrets", "/proc/no/such"], "/proc/no/such: cannot write credentials"),
+        (["router", "--acl", "/nonexistent/acl.json"], "--acl /nonexistent/acl.json: cannot read"),
+        (["monitor", "--credentials", "/nonexistent/m.cred"], "/nonexistent/m.cred: cannot read credentials"),
+        (["faults", "run", "/nonexistent/t.yaml"], "/nonexistent/t.yaml"),
     ],
 )
 def test_bad_input_gets_one_line_and_exit_status_2(args, says):
@@ -91,4 +97,37 @@ def test_a_malformed_world_file_is_named_in_the_error(tmp_path):
     )
     p = relink("run", "--inproc", "--map", str(bad))
     assert p.returncode == 2 and "bad.yaml" in p.stderr and "colour" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ('{"seed": -1}', "cfg.json: seed: Input should be greater than or equal to 0"),
+        ('{"team": {"n_agents": 0}}', "cfg.json: team.n_agents:"),
+        ('{"radio": {"loss": 2}}', "cfg.json: radio.loss:"),
+        ("{", "cfg.json: (top level):"),
+    ],
+)
+def test_a_bad_configuration_file_names_the_file_and_field(tmp_path, text, says):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(text)
+    p = relink("world", "--config", str(cfg))
+    assert p.returncode == 2 and says in p.stderr, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ("faults:\n  - {t: -1, kind: door-close}\n", "t.yaml:2: faults[0].t"),
+        ("faults: [\n", "t.yaml:2: YAML syntax error"),
+        ("faults:\n  - {t: 1, kind: explode}\n", "t.yaml:2: faults[0].kind: unknown fault 'explode'"),
+    ],
+)
+def test_a_bad_fault_timeline_names_the_line(tmp_path, text, says):
+    t = tmp_path / "t.yaml"
+    t.write_text(text)
+    p = relink("faults", "run", str(t), "--connect", "tcp/127.0.0.1:1")
+    assert p.returncode == 2 and says in p.stderr, p.stderr
     assert "Traceback" not in p.stderr
