@@ -25,6 +25,7 @@ from protocol.security import Credentials
 from radio.model import Radio, RadioSettings
 
 log = logging.getLogger("relink.radio")
+RESTART_WAIT_S = 1.0  # how long a restarted radio waits for frames it may never have been sent
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class RadioNode:
         self.ticks: list[Tick] = []
         self.ended = False
         self.delivered = -1  # the last tick delivered
+        self.joined_k = -1  # the tick being collected when it started (a restart mid-trial)
 
     def run(self) -> int:
         keys = self.keys
@@ -70,6 +72,7 @@ class RadioNode:
             current = bus.fetch(keys.tick())  # restarted mid-trial: the tick now being collected
             if current:
                 self._handle(Delivery("tick", keys.tick(), current))
+                self.joined_k = self.ticks[0].k if self.ticks else -1
             waited_since: float | None = None
             while not self.ended:
                 d = bus.recv(timeout=0.5)
@@ -134,13 +137,13 @@ class RadioNode:
                         pass
             return False
         if self.delivered < 0 and tick.k > 0:
-            return (
-                True  # a radio (re)started mid-trial: the frames of the tick before went to its predecessor
-            )
+            return True  # (re)started mid-trial: the frames before went to its predecessor
         have = Counter(f.src for f in self.frames.get(tick.k - 1, ()))
         if all(have[src] >= n for src, n in tick.frames_sent.items()):
             return True
-        if waited_since is not None and time.monotonic() - waited_since > self.options.frame_wait_s:
+        # the frames of the tick it joined in may have been sent before it listened: wait briefly
+        patience = self.options.frame_wait_s if tick.k - 1 > self.joined_k else RESTART_WAIT_S
+        if waited_since is not None and time.monotonic() - waited_since > patience:
             log.warning("tick %d: gave up waiting for frames %s", tick.k, dict(tick.frames_sent))
             return True
         return False

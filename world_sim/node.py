@@ -154,7 +154,7 @@ class WorldNode:
         commands: dict[int, Command] = {}
         while not self.stopped:
             if "radio/0" not in self.alive:
-                if not self._await_radio(k):
+                if not self._await_radio(k, commands):
                     break
                 resend()  # the new radio heard nothing of this tick: say it again
                 deadline = time.monotonic() + budget
@@ -172,8 +172,9 @@ class WorldNode:
                 commands[cmd.agent] = cmd
         return commands, []
 
-    def _await_radio(self, k: int) -> bool:
-        """The radio is gone: hold the clock (nothing steps) until one is back, or give up."""
+    def _await_radio(self, k: int, commands: dict[int, Command]) -> bool:
+        """The radio is gone: hold the clock (nothing steps) until one is back, or give up;
+        commands of this tick that come meanwhile count."""
         log.warning("tick %d: the radio is gone; waiting up to %g s for it", k, self.options.radio_wait_s)
         deadline = time.monotonic() + self.options.radio_wait_s
         while "radio/0" not in self.alive and not self.stopped:
@@ -182,7 +183,9 @@ class WorldNode:
                 self.stopped = f"the radio was gone for {self.options.radio_wait_s:g} s"
                 log.error("tick %d: %s; the trial ends", k, self.stopped)
                 return False
-            self._handle(d, None)
+            cmd = self._handle(d, k)
+            if cmd is not None and cmd.agent not in self.dead:
+                commands[cmd.agent] = cmd
         log.warning("tick %d: a radio is back; the trial goes on", k)
         self.world.inject("radio-restart", f"k={k}")
         return not self.stopped
