@@ -22,7 +22,7 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Frame, Heartbeat, Observation, RxBatch, Telemetry, Tick
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 
 log = logging.getLogger("relink.agent")
 
@@ -32,6 +32,7 @@ class NodeOptions:
     run: str = "default"
     connect: tuple[str, ...] = ()
     credentials: Credentials | None = None  # None: an open bus (no authentication)
+    tls: Tls | None = None  # None: plain TCP to the router
     startup_s: float = 60.0
     rejoin: bool = False  # join a trial already running (a lost agent restarted)
 
@@ -55,7 +56,9 @@ class AgentNode:
     def run(self) -> int:
         keys, me = self.keys, self.me
         name = "base" if me == BASE else f"agent {me}"
-        with Bus(name, self.options.connect, credentials=self.options.credentials) as bus:
+        with Bus(
+            name, self.options.connect, credentials=self.options.credentials, tls=self.options.tls
+        ) as bus:
             self.bus = bus
             if me != BASE:
                 bus.subscribe(keys.obs(me), "obs")

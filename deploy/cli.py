@@ -86,6 +86,7 @@ def cmd_run(args) -> int:
                 record=Path(args.record) if args.record else None,
                 secure=not args.insecure,
                 secrets=Path(args.secrets) if args.secrets else None,
+                tls=_run_tls(args),
             )
             try:
                 result = launch(config, options, progress=prog, trace=trace)
@@ -106,6 +107,16 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _run_tls(args):
+    from protocol.security import Tls
+
+    if not (args.tls_cert or args.tls_key or args.tls_ca):
+        return None
+    if not (args.tls_cert and args.tls_key and args.tls_ca):
+        raise UserError("TLS: give --tls-cert, --tls-key and --tls-ca together")
+    return Tls(ca=args.tls_ca, cert=args.tls_cert, key=args.tls_key)
+
+
 def _timeline(path: str | None):
     if not path:
         return ()
@@ -122,6 +133,12 @@ def _processes_log() -> None:
 
 def _connect(args) -> tuple[str, ...]:
     return tuple(args.connect or [DEFAULT_ENDPOINT])
+
+
+def _tls(args):
+    from protocol.security import Tls
+
+    return Tls(ca=args.tls_ca) if getattr(args, "tls_ca", None) else None
 
 
 def _credentials(args):
@@ -144,8 +161,10 @@ def cmd_secrets(args) -> int:
 
 def cmd_router(args) -> int:
     from deploy.router import run_router
+    from protocol.security import Tls
 
-    return run_router(args.listen, users_file=args.users, acl_file=args.acl)
+    tls = Tls(cert=args.tls_cert, key=args.tls_key) if args.tls_cert or args.tls_key else None
+    return run_router(args.listen, users_file=args.users, acl_file=args.acl, tls=tls)
 
 
 def _config_file(path: str) -> RunConfig:
@@ -182,6 +201,7 @@ def cmd_world(args) -> int:
         run=args.run,
         connect=_connect(args),
         credentials=_credentials(args),
+        tls=_tls(args),
         deadline_s=args.deadline,
         startup_s=args.startup,
         realtime=args.realtime,
@@ -200,7 +220,7 @@ def cmd_radio(args) -> int:
         settings = RadioSettings(loss=args.loss, latency=args.latency, bandwidth=args.bandwidth)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    bus = {"run": args.run, "connect": _connect(args), "credentials": _credentials(args)}
+    bus = {"run": args.run, "connect": _connect(args), "credentials": _credentials(args), "tls": _tls(args)}
     options = RadioOptions(**bus, seed=args.seed, settings=settings)
     return run_radio(options)
 
@@ -210,7 +230,11 @@ def cmd_agent(args) -> int:
 
     _processes_log()
     options = NodeOptions(
-        run=args.run, connect=_connect(args), credentials=_credentials(args), rejoin=args.rejoin
+        run=args.run,
+        connect=_connect(args),
+        credentials=_credentials(args),
+        tls=_tls(args),
+        rejoin=args.rejoin,
     )
     return run_node(args.id, options)
 
@@ -220,7 +244,9 @@ def cmd_base(args) -> int:
     from protocol.comms import BASE
 
     _processes_log()
-    options = NodeOptions(run=args.run, connect=_connect(args), credentials=_credentials(args))
+    options = NodeOptions(
+        run=args.run, connect=_connect(args), credentials=_credentials(args), tls=_tls(args)
+    )
     return run_node(BASE, options)
 
 
@@ -228,6 +254,12 @@ def _add_node_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", default=None, metavar="ENDPOINT", help="router endpoint(s)")
     p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")
     p.add_argument("--credentials", metavar="FILE", help="USER:PASSWORD for a router that authenticates")
+    p.add_argument("--tls-ca", metavar="FILE.pem", help="CA of the router's TLS certificate (tls/ endpoints)")
+
+
+def _add_tls_server_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tls-cert", metavar="FILE.pem", help="the router's TLS certificate (a tls/ endpoint)")
+    p.add_argument("--tls-key", metavar="FILE.pem", help="the private key of that certificate")
 
 
 def _add_radio_args(p: argparse.ArgumentParser) -> None:
@@ -273,7 +305,7 @@ def cmd_inject(args) -> int:
 
     fault = _fault_of(args)
     try:
-        inject(_connect(args), args.run, [fault], credentials=_credentials(args))
+        inject(_connect(args), args.run, [fault], credentials=_credentials(args), tls=_tls(args))
     except InjectError as exc:
         raise UserError(str(exc)) from None
     print(f"injected {fault.kind} into run {args.run!r}", file=sys.stderr)
@@ -286,7 +318,9 @@ def cmd_faults_run(args) -> int:
 
     timeline = load_timeline(args.timeline)
     try:
-        sent = run_timeline(_connect(args), args.run, timeline, credentials=_credentials(args))
+        sent = run_timeline(
+            _connect(args), args.run, timeline, credentials=_credentials(args), tls=_tls(args)
+        )
     except InjectError as exc:
         raise UserError(str(exc)) from None
     print(f"sent {sent} of {len(timeline)} faults", file=sys.stderr)
@@ -304,6 +338,7 @@ def cmd_monitor(args) -> int:
         plain=args.plain,
         duration=args.duration,
         credentials=_credentials(args),
+        tls=_tls(args),
     )
 
 
@@ -370,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--secrets", metavar="DIR", help="keep the credentials here; reuse those `relink secrets` made"
     )
+    _add_tls_server_args(p)
+    p.add_argument("--tls-ca", metavar="FILE.pem", help="the CA that signed --tls-cert (for the clients)")
     _add_radio_args(p)
     p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock at FACTOR")
     p.set_defaults(func=cmd_run)
@@ -384,6 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--users", metavar="FILE", help="USER:PASSWORD lines: authenticate every session")
     p.add_argument("--acl", metavar="FILE.json", help="Zenoh access_control block to enforce")
+    _add_tls_server_args(p)
     p.set_defaults(func=cmd_router)
 
     p = sub.add_parser("world", help="the world simulator process: ground truth and clock")

@@ -12,7 +12,7 @@ from protocol.bus import Bus
 from protocol.codec import encode
 from protocol.keys import Keys
 from protocol.messages import Fault, WorldState
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 
 
 class InjectError(RuntimeError):
@@ -46,9 +46,10 @@ def inject(
     faults: Sequence[Fault],
     timeout: float = 5.0,
     credentials: Credentials | None = None,
+    tls: Tls | None = None,
 ) -> None:
     keys = Keys(run)
-    with Bus("inject", connect, credentials=credentials) as bus:
+    with Bus("inject", connect, credentials=credentials, tls=tls) as bus:
         _await_world(bus, keys, timeout)
         for fault in faults:
             bus.publish(keys.ctl("fault"), encode(fault))
@@ -61,11 +62,12 @@ def run_timeline(
     timeline: Sequence[tuple[float, Fault]],
     timeout: float = 30.0,
     credentials: Credentials | None = None,
+    tls: Tls | None = None,
 ) -> int:
     """Send each fault when the world's clock reaches its time; returns how many were sent."""
     keys = Keys(run)
     sent = 0
-    with Bus("faults", connect, credentials=credentials) as bus:
+    with Bus("faults", connect, credentials=credentials, tls=tls) as bus:
         _await_world(bus, keys, timeout)
         bus.subscribe(keys.state(), "state")
         bus.subscribe(keys.end(), "end")

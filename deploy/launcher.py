@@ -30,7 +30,7 @@ from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Fault, TrialEnd, WorldState
 from protocol.results import TrialResult
-from protocol.security import ACL_FILE, USERS_FILE, Credentials, SecurityError, agent_user, provision
+from protocol.security import ACL_FILE, USERS_FILE, Credentials, SecurityError, Tls, agent_user, provision
 from protocol.session import DEFAULT_ENDPOINT, SessionError
 
 
@@ -50,6 +50,7 @@ class LaunchOptions:
     record: Path | None = None  # write every sample of the run to this MCAP file
     secure: bool = True  # authenticate every process and enforce the per-role access control
     secrets: Path | None = None  # where the run's credentials are kept (default: run_dir/secrets)
+    tls: Tls | None = None  # TLS on the router's endpoint (then a tls/ endpoint)
 
 
 RADIO_RESTARTS = 3  # times a dead radio is started again within one run
@@ -182,8 +183,13 @@ def launch(
         )
         router_args += ["--users", str(secrets_dir / USERS_FILE), "--acl", str(secrets_dir / ACL_FILE)]
 
+    if options.tls is not None:
+        router_args += ["--tls-cert", str(options.tls.cert), "--tls-key", str(options.tls.key)]
+
     def common(user: str) -> list[str]:
         args = ["--run", run_id, "--connect", ep]
+        if options.tls is not None:
+            args += ["--tls-ca", str(options.tls.ca)]
         return args + (["--credentials", str(secrets_dir / f"{user}.cred")] if secrets_dir else [])
 
     ok = False
@@ -194,7 +200,7 @@ def launch(
             raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}")
         operator = Credentials.load(secrets_dir / "operator.cred") if secrets_dir else None
         try:
-            bus = Bus("launcher", [ep], credentials=operator)
+            bus = Bus("launcher", [ep], credentials=operator, tls=options.tls)
         except SessionError as exc:
             raise LaunchError(str(exc)) from None
         with bus:

@@ -22,7 +22,7 @@ from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import LinkGraph, MapSnapshot, Telemetry, TrialEnd, WorldState
 from protocol.mission import Mission
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 
 
 @dataclass
@@ -141,6 +141,7 @@ def run_monitor(
     plain: bool = False,
     duration: float | None = None,
     credentials: Credentials | None = None,
+    tls: Tls | None = None,
 ) -> int:
     keys = Keys(run)
     view = View(keys)
@@ -152,7 +153,7 @@ def run_monitor(
     start = time.monotonic()
     live = None
     try:
-        with Bus("monitor", connect, credentials=credentials) as bus:
+        with Bus("monitor", connect, credentials=credentials, tls=tls) as bus:
             bus.subscribe(keys.all(), "any")
             view.mission, raw = _mission(bus, keys)
             snap = bus.fetch(keys.map(), timeout=2.0)

@@ -10,6 +10,7 @@ import threading
 from pathlib import Path
 
 from protocol.bus import SUPERVISED_ENV
+from protocol.security import Tls
 from protocol.session import SessionError, open_session
 
 
@@ -25,14 +26,16 @@ def _acl(path: str) -> dict:
     return acl
 
 
-def run_router(listen: str, users_file: str | None = None, acl_file: str | None = None) -> int:
+def run_router(
+    listen: str, users_file: str | None = None, acl_file: str | None = None, tls: Tls | None = None
+) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     acl = _acl(acl_file) if acl_file else None
     if users_file and not os.access(users_file, os.R_OK):
         raise SessionError(f"--users {users_file}: cannot read the user list")
-    session = open_session("router", listen=[listen], users_file=users_file, acl=acl)
+    session = open_session("router", listen=[listen], users_file=users_file, acl=acl, tls=tls)
     how = "authenticated, access-controlled" if acl else ("authenticated" if users_file else "open")
     print(f"relink router: listening on {listen} ({how})", flush=True)
     launcher = os.environ.get(SUPERVISED_ENV)

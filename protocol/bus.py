@@ -21,7 +21,7 @@ import zenoh
 from protocol.codec import DecodeError, decode
 from protocol.drops import Drops
 from protocol.messages import Message
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 from protocol.session import open_session
 
 M = TypeVar("M", bound=Message)
@@ -48,9 +48,10 @@ class Bus:
         mode: str = "client",
         listen: Sequence[str] = (),
         credentials: Credentials | None = None,
+        tls: Tls | None = None,
     ) -> None:
         self.name = name
-        self.session = open_session(mode, connect, listen, credentials=credentials)
+        self.session = open_session(mode, connect, listen, credentials=credentials, tls=tls)
         self.inbox: queue.Queue[Delivery] = queue.Queue()
         self.drops = Drops(name)
         self._publishers: dict[str, zenoh.Publisher] = {}

@@ -50,6 +50,32 @@ class Credentials:
         return cls(user, password)
 
 
+@dataclass(frozen=True)
+class Tls:
+    """TLS on the router's endpoint: the router holds a certificate and its key, every client
+    the CA that signed it."""
+
+    ca: str | None = None
+    cert: str | None = None
+    key: str | None = None
+
+    def __post_init__(self) -> None:
+        for what, path in (("CA", self.ca), ("certificate", self.cert), ("key", self.key)):
+            if path is not None and not os.access(path, os.R_OK):
+                raise SecurityError(f"{path}: cannot read the TLS {what}")
+        if (self.cert is None) != (self.key is None):
+            raise SecurityError("TLS: give the router's certificate and its key together")
+
+    def link_config(self, mode: str) -> dict:
+        if mode == "router":
+            if self.cert is None:
+                raise SecurityError("TLS: the router needs its certificate and key (--tls-cert, --tls-key)")
+            return {"listen_certificate": self.cert, "listen_private_key": self.key}
+        if self.ca is None:
+            raise SecurityError("TLS: a client needs the CA that signed the router's certificate (--tls-ca)")
+        return {"root_ca_certificate": self.ca}
+
+
 def agent_user(i: int) -> str:
     return "base" if i == BASE else f"agent{i}"
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import zenoh
 
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -28,9 +28,11 @@ def session_config(
     credentials: Credentials | None = None,
     users_file: str | None = None,
     acl: dict | None = None,
+    tls: Tls | None = None,
 ) -> zenoh.Config:
     """A client authenticates with `credentials`; a router checks them against `users_file`
-    (USER:PASSWORD lines) and enforces `acl` (a Zenoh `access_control` block)."""
+    (USER:PASSWORD lines) and enforces `acl` (a Zenoh `access_control` block). With `tls` the
+    endpoints are tls/ ones: the router shows its certificate, clients check it with the CA."""
     if mode not in ("client", "peer", "router"):
         raise SessionError(f"session mode {mode!r}: use client, peer or router")
     for ep in (*connect, *listen):
@@ -53,6 +55,11 @@ def session_config(
         conf.insert_json5("transport/auth/usrpwd", json.dumps(auth))
     if acl is not None:
         conf.insert_json5("access_control", json.dumps(acl))
+    if tls is not None:
+        plain = [ep for ep in (*connect, *listen) if not ep.startswith("tls/")]
+        if plain:
+            raise SessionError(f"endpoint {plain[0]}: with TLS certificates use a tls/HOST:PORT endpoint")
+        conf.insert_json5("transport/link/tls", json.dumps(tls.link_config(mode)))
     return conf
 
 
@@ -64,6 +71,7 @@ def open_session(
     credentials: Credentials | None = None,
     users_file: str | None = None,
     acl: dict | None = None,
+    tls: Tls | None = None,
 ) -> zenoh.Session:
     """Open a session; a client retries until the router answers or `timeout` passes (a
     router or peer that cannot listen fails at once)."""
@@ -71,7 +79,7 @@ def open_session(
     deadline = time.monotonic() + (timeout if mode == "client" else 0.0)
     while True:
         try:
-            return zenoh.open(session_config(*conf_args, credentials, users_file, acl))
+            return zenoh.open(session_config(*conf_args, credentials, users_file, acl, tls))
         except zenoh.ZError as exc:
             if time.monotonic() >= deadline:
                 where = ", ".join((*connect, *listen)) or "(no endpoint)"

@@ -21,7 +21,7 @@ from protocol.comms import BASE
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import Frame, MapSnapshot, RxBatch, Tick
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 from radio.model import Radio, RadioSettings
 
 log = logging.getLogger("relink.radio")
@@ -33,6 +33,7 @@ class RadioOptions:
     run: str = "default"
     connect: tuple[str, ...] = ()
     credentials: Credentials | None = None  # None: an open bus (no authentication)
+    tls: Tls | None = None  # None: plain TCP to the router
     seed: int = 0  # of the loss process
     settings: RadioSettings = RadioSettings()
     frame_wait_s: float = 10.0  # a frame the Tick announced and that never came is given up
@@ -51,7 +52,9 @@ class RadioNode:
 
     def run(self) -> int:
         keys = self.keys
-        with Bus("radio", self.options.connect, credentials=self.options.credentials) as bus:
+        with Bus(
+            "radio", self.options.connect, credentials=self.options.credentials, tls=self.options.tls
+        ) as bus:
             self.bus = bus
             bus.subscribe(keys.tick(), "tick")
             bus.subscribe(keys.radio_tx("*"), "tx")

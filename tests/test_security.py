@@ -168,3 +168,99 @@ def test_results_are_the_same_with_security_on_and_off():
         out[flag] = result
         assert ("bus secured" in proc.stderr) == (flag is None)
     assert out["--insecure"] == out[None]
+
+
+@pytest.fixture
+def certificates(tmp_path):
+    """A CA and a router certificate for 127.0.0.1 signed by it (openssl, when the machine has it)."""
+    import shutil
+
+    if shutil.which("openssl") is None:
+        pytest.skip("no openssl to make test certificates")
+    d = tmp_path / "tls"
+    d.mkdir()
+
+    def ssl(*args: str) -> None:
+        subprocess.run(["openssl", *args], cwd=d, check=True, capture_output=True)
+
+    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "2",
+        "-subj", "/CN=relink-test-ca")  # fmt: skip
+    ssl(
+        "req",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-keyout",
+        "router.key",
+        "-out",
+        "router.csr",
+        "-subj",
+        "/CN=localhost",
+    )
+    (d / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
+    ssl("x509", "-req", "-in", "router.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
+        "-out", "router.pem", "-days", "2", "-extfile", "ext.cnf")  # fmt: skip
+    return d
+
+
+def test_a_run_over_tls_gives_the_same_result_and_plain_clients_are_refused(certificates):
+    d = certificates
+    ep = free_endpoint().replace("tcp/", "tls/")
+    cmd = [
+        sys.executable,
+        "-m",
+        "deploy.cli",
+        "run",
+        "--seed",
+        "1",
+        "--strategy",
+        "full",
+        "--json",
+        "--listen",
+        ep,
+    ]
+    cmd += [
+        "--tls-cert",
+        str(d / "router.pem"),
+        "--tls-key",
+        str(d / "router.key"),
+        "--tls-ca",
+        str(d / "ca.pem"),
+    ]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    inproc = [
+        sys.executable,
+        "-m",
+        "deploy.cli",
+        "run",
+        "--inproc",
+        "--seed",
+        "1",
+        "--strategy",
+        "full",
+        "--json",
+    ]
+    plain = subprocess.run(inproc, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    a, b = json.loads(proc.stdout), json.loads(plain.stdout)
+    a.pop("wall_s"), b.pop("wall_s")
+    assert a == b
+
+
+def test_a_client_without_the_ca_cannot_reach_a_tls_router(certificates):
+    from protocol.security import Tls
+
+    d = certificates
+    ep = free_endpoint().replace("tcp/", "tls/")
+    router = open_session(
+        "router", listen=[ep], tls=Tls(cert=str(d / "router.pem"), key=str(d / "router.key"))
+    )
+    try:
+        ok = open_session("client", [ep], timeout=5, tls=Tls(ca=str(d / "ca.pem")))
+        ok.close()
+        with pytest.raises(SessionError):
+            open_session("client", [ep], timeout=1.0)  # no CA: the handshake fails
+        with pytest.raises(SessionError, match="use a tls/HOST:PORT endpoint"):
+            open_session("client", [ep.replace("tls/", "tcp/")], timeout=1.0, tls=Tls(ca=str(d / "ca.pem")))
+    finally:
+        router.close()

@@ -22,7 +22,7 @@ from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
-from protocol.security import Credentials
+from protocol.security import Credentials, Tls
 from world_sim.scenario import ChangeEvent, Scenario, mission_of
 from world_sim.world import World
 
@@ -38,6 +38,7 @@ class WorldOptions:
     run: str = "default"
     connect: tuple[str, ...] = ()
     credentials: Credentials | None = None  # None: an open bus (no authentication)
+    tls: Tls | None = None  # None: plain TCP to the router
     deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
     hang_s: float = 2.0  # an agent whose heartbeat stops this long is hung: not waited for
     radio_wait_s: float = 30.0  # how long the trial waits for a radio that is gone to come back
@@ -84,7 +85,9 @@ class WorldNode:
     def run(self) -> TrialResult:
         start = time.perf_counter()
         keys, world = self.keys, self.world
-        with Bus("world", self.options.connect, credentials=self.options.credentials) as bus:
+        with Bus(
+            "world", self.options.connect, credentials=self.options.credentials, tls=self.options.tls
+        ) as bus:
             self.bus = bus
             bus.serve(keys.mission(), lambda: self.mission_bytes)
             bus.serve(keys.map(), lambda: self.map_bytes)
