@@ -47,3 +47,8 @@ def processes_of(marker: str) -> list[int]:
         if marker.encode() in argv and state != "Z":
             pids.append(int(entry.name))
     return pids
+
+
+def without_wall(result: dict) -> dict:
+    """A result without its wall time, the one field two runs of a seed may differ in."""
+    return {k: v for k, v in result.items() if k != "wall_s"}

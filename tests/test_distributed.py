@@ -6,16 +6,12 @@ from __future__ import annotations
 import json
 
 import pytest
-from procs import free_endpoint, processes_of, relink, start
+from procs import free_endpoint, processes_of, relink, start, without_wall
 
 from deploy.recording import read_recording
 from protocol.codec import decode
 from protocol.comms import BASE, comm_graph
 from protocol.messages import LinkGraph, MapSnapshot, Tick
-
-
-def without_wall(result: dict) -> dict:
-    return {k: v for k, v in result.items() if k != "wall_s"}
 
 
 @pytest.mark.parametrize(

@@ -12,11 +12,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from procs import ROOT, free_endpoint, processes_of, relink, start
-
-
-def without_wall(result: dict) -> dict:
-    return {k: v for k, v in result.items() if k != "wall_s"}
+from procs import ROOT, free_endpoint, processes_of, relink, start, without_wall
 
 
 def test_garbage_on_every_key_changes_nothing(tmp_path):
