@@ -44,8 +44,11 @@ def main() -> int:
     args = ap.parse_args()
     seeds = solvable_seeds(args.scenarios, RunConfig())
     print(f"scenarios (solvable seeds): {seeds}", file=sys.stderr)
-    rows, lines = [], []
-    for rate in args.rates:
+    head = ("loss", "runs", "success", "mission s", "timeout", "infeasible", "wall s")
+    print(f"{args.strategy} on {len(seeds)} solvable scenarios, frame loss on every link")
+    print(" ".join(f"{h:>{w}}" for h, w in zip(head, (5, 5, 9, 10, 8, 10, 7), strict=True)), flush=True)
+    rows = []
+    for rate in args.rates:  # a row as each rate is done: a long run keeps what it measured
         base = RunConfig(radio=RadioConfig(loss=rate))
         t0 = time.perf_counter()
         got, _ = run_bench(base, seeds, [args.strategy], args.jobs, BenchProgress(len(seeds)))
@@ -53,16 +56,13 @@ def main() -> int:
         ok = [r for r in got if r["status"] == "success"]
         times = [r["mission_time_s"] for r in ok]
         statuses = {s: sum(r["status"] == s for r in got) for s in ("success", "timeout", "infeasible")}
-        lines.append(
+        print(
             f"{rate:>5.0%} {len(got):>5} {100 * len(ok) / len(got):>8.0f}% "
             f"{(statistics.mean(times) if times else float('nan')):>10.1f} "
-            f"{statuses['timeout']:>8} {statuses['infeasible']:>10} {wall:>7.0f}"
+            f"{statuses['timeout']:>8} {statuses['infeasible']:>10} {wall:>7.0f}",
+            flush=True,
         )
         rows += [{"loss": rate, **r} for r in got]
-    print(f"{args.strategy} on {len(seeds)} solvable scenarios, frame loss on every link")
-    head = ("loss", "runs", "success", "mission s", "timeout", "infeasible", "wall s")
-    print(" ".join(f"{h:>{w}}" for h, w in zip(head, (5, 5, 9, 10, 8, 10, 7), strict=True)))
-    print("\n".join(lines))
     if args.out:
         with open(Path(args.out), "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
