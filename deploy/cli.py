@@ -135,6 +135,11 @@ def _connect(args) -> tuple[str, ...]:
     return tuple(args.connect or [DEFAULT_ENDPOINT])
 
 
+def _bus(args) -> dict:
+    """How a node process gets onto the bus: run id, router endpoints, credential, TLS CA."""
+    return {"run": args.run, "connect": _connect(args), "credentials": _credentials(args), "tls": _tls(args)}
+
+
 def _tls(args):
     from protocol.security import Tls
 
@@ -198,10 +203,7 @@ def cmd_world(args) -> int:
 
         scenario = generate(trial_world(config), config)
     options = WorldOptions(
-        run=args.run,
-        connect=_connect(args),
-        credentials=_credentials(args),
-        tls=_tls(args),
+        **_bus(args),
         deadline_s=args.deadline,
         startup_s=args.startup,
         realtime=args.realtime,
@@ -220,8 +222,7 @@ def cmd_radio(args) -> int:
         settings = RadioSettings(loss=args.loss, latency=args.latency, bandwidth=args.bandwidth)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    bus = {"run": args.run, "connect": _connect(args), "credentials": _credentials(args), "tls": _tls(args)}
-    options = RadioOptions(**bus, seed=args.seed, settings=settings)
+    options = RadioOptions(**_bus(args), seed=args.seed, settings=settings)
     return run_radio(options)
 
 
@@ -229,13 +230,7 @@ def cmd_agent(args) -> int:
     from agent.node import NodeOptions, run_node
 
     _processes_log()
-    options = NodeOptions(
-        run=args.run,
-        connect=_connect(args),
-        credentials=_credentials(args),
-        tls=_tls(args),
-        rejoin=args.rejoin,
-    )
+    options = NodeOptions(**_bus(args), rejoin=args.rejoin)
     return run_node(args.id, options)
 
 
@@ -244,9 +239,7 @@ def cmd_base(args) -> int:
     from protocol.comms import BASE
 
     _processes_log()
-    options = NodeOptions(
-        run=args.run, connect=_connect(args), credentials=_credentials(args), tls=_tls(args)
-    )
+    options = NodeOptions(**_bus(args))
     return run_node(BASE, options)
 
 
