@@ -17,22 +17,18 @@ from dataclasses import dataclass
 from agent.base_station import BaseStation
 from agent.brain import Brain
 from protocol.bootstrap import fetch_mission
-from protocol.bus import Bus, Delivery
+from protocol.bus import BusOptions, Delivery
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Frame, Heartbeat, Observation, RxBatch, Telemetry, Tick
-from protocol.security import Credentials, Tls
 
 log = logging.getLogger("relink.agent")
 
 
 @dataclass(frozen=True)
 class NodeOptions:
-    run: str = "default"
-    connect: tuple[str, ...] = ()
-    credentials: Credentials | None = None  # None: an open bus (no authentication)
-    tls: Tls | None = None  # None: plain TCP to the router
+    bus: BusOptions = BusOptions()
     startup_s: float = 60.0
     rejoin: bool = False  # join a trial already running (a lost agent restarted)
 
@@ -41,7 +37,7 @@ class AgentNode:
     def __init__(self, me: int, options: NodeOptions) -> None:
         self.me = me
         self.options = options
-        self.keys = Keys(options.run)
+        self.keys = Keys(options.bus.run)
         self.obs: dict[int, Observation] = {}
         self.rx: dict[int, RxBatch] = {}
         self.exit_code: int | None = None
@@ -56,9 +52,7 @@ class AgentNode:
     def run(self) -> int:
         keys, me = self.keys, self.me
         name = "base" if me == BASE else f"agent {me}"
-        with Bus(
-            name, self.options.connect, credentials=self.options.credentials, tls=self.options.tls
-        ) as bus:
+        with self.options.bus.open(name) as bus:
             self.bus = bus
             if me != BASE:
                 bus.subscribe(keys.obs(me), "obs")

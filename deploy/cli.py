@@ -135,9 +135,10 @@ def _connect(args) -> tuple[str, ...]:
     return tuple(args.connect or [DEFAULT_ENDPOINT])
 
 
-def _bus(args) -> dict:
-    """How a node process gets onto the bus: run id, router endpoints, credential, TLS CA."""
-    return {"run": args.run, "connect": _connect(args), "credentials": _credentials(args), "tls": _tls(args)}
+def _bus(args):
+    from protocol.bus import BusOptions
+
+    return BusOptions(run=args.run, connect=_connect(args), credentials=_credentials(args), tls=_tls(args))
 
 
 def _tls(args):
@@ -203,7 +204,7 @@ def cmd_world(args) -> int:
 
         scenario = generate(trial_world(config), config)
     options = WorldOptions(
-        **_bus(args),
+        bus=_bus(args),
         deadline_s=args.deadline,
         startup_s=args.startup,
         realtime=args.realtime,
@@ -222,7 +223,7 @@ def cmd_radio(args) -> int:
         settings = RadioSettings(loss=args.loss, latency=args.latency, bandwidth=args.bandwidth)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    options = RadioOptions(**_bus(args), seed=args.seed, settings=settings)
+    options = RadioOptions(bus=_bus(args), seed=args.seed, settings=settings)
     return run_radio(options)
 
 
@@ -230,7 +231,7 @@ def cmd_agent(args) -> int:
     from agent.node import NodeOptions, run_node
 
     _processes_log()
-    options = NodeOptions(**_bus(args), rejoin=args.rejoin)
+    options = NodeOptions(bus=_bus(args), rejoin=args.rejoin)
     return run_node(args.id, options)
 
 
@@ -239,7 +240,7 @@ def cmd_base(args) -> int:
     from protocol.comms import BASE
 
     _processes_log()
-    options = NodeOptions(**_bus(args))
+    options = NodeOptions(bus=_bus(args))
     return run_node(BASE, options)
 
 

@@ -30,6 +30,20 @@ SUPERVISED_ENV = "RELINK_LAUNCHER_PID"  # set by the launcher for its children
 
 
 @dataclass(frozen=True)
+class BusOptions:
+    """How a node process gets onto the bus: the run id its keys are scoped by, the router
+    endpoints, its credential (None: an open bus) and the CA of a TLS router (None: plain TCP)."""
+
+    run: str = "default"
+    connect: tuple[str, ...] = ()
+    credentials: Credentials | None = None
+    tls: Tls | None = None
+
+    def open(self, name: str) -> Bus:
+        return Bus(name, self.connect, credentials=self.credentials, tls=self.tls)
+
+
+@dataclass(frozen=True)
 class Delivery:
     """One thing that reached the node: a sample on a subscribed key, or a liveliness change
     (`alive` False when the token went away)."""

@@ -15,13 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.bootstrap import fetch_mission, grid_of
-from protocol.bus import Bus, Delivery
+from protocol.bus import BusOptions, Delivery
 from protocol.codec import DecodeError, decode, encode
 from protocol.comms import BASE
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import Frame, MapSnapshot, RxBatch, Tick
-from protocol.security import Credentials, Tls
 from radio.model import Radio, RadioSettings
 
 log = logging.getLogger("relink.radio")
@@ -30,10 +29,7 @@ RESTART_WAIT_S = 1.0  # how long a restarted radio waits for frames it may never
 
 @dataclass(frozen=True)
 class RadioOptions:
-    run: str = "default"
-    connect: tuple[str, ...] = ()
-    credentials: Credentials | None = None  # None: an open bus (no authentication)
-    tls: Tls | None = None  # None: plain TCP to the router
+    bus: BusOptions = BusOptions()
     seed: int = 0  # of the loss process
     settings: RadioSettings = RadioSettings()
     frame_wait_s: float = 10.0  # a frame the Tick announced and that never came is given up
@@ -42,7 +38,7 @@ class RadioOptions:
 class RadioNode:
     def __init__(self, options: RadioOptions) -> None:
         self.options = options
-        self.keys = Keys(options.run)
+        self.keys = Keys(options.bus.run)
         self.frames: dict[int, list[Frame]] = defaultdict(list)  # by the tick they were sent in
         self.maps: dict[int, OccupancyGrid] = {}
         self.ticks: list[Tick] = []
@@ -52,9 +48,7 @@ class RadioNode:
 
     def run(self) -> int:
         keys = self.keys
-        with Bus(
-            "radio", self.options.connect, credentials=self.options.credentials, tls=self.options.tls
-        ) as bus:
+        with self.options.bus.open("radio") as bus:
             self.bus = bus
             bus.subscribe(keys.tick(), "tick")
             bus.subscribe(keys.radio_tx("*"), "tx")

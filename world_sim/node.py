@@ -15,14 +15,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from protocol.bootstrap import packed
-from protocol.bus import Bus, Delivery
+from protocol.bus import BusOptions, Delivery
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
-from protocol.security import Credentials, Tls
 from world_sim.scenario import ChangeEvent, Scenario, mission_of
 from world_sim.world import World
 
@@ -35,10 +34,7 @@ class StartupError(RuntimeError):
 
 @dataclass(frozen=True)
 class WorldOptions:
-    run: str = "default"
-    connect: tuple[str, ...] = ()
-    credentials: Credentials | None = None  # None: an open bus (no authentication)
-    tls: Tls | None = None  # None: plain TCP to the router
+    bus: BusOptions = BusOptions()
     deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
     hang_s: float = 2.0  # an agent whose heartbeat stops this long is hung: not waited for
     radio_wait_s: float = 30.0  # how long the trial waits for a radio that is gone to come back
@@ -69,7 +65,7 @@ class WorldNode:
         self.scenario = scenario
         self.config = config
         self.options = options
-        self.keys = Keys(options.run)
+        self.keys = Keys(options.bus.run)
         self.world = World(scenario, config, reveal_truth=config.strategy == "full")
         self.mission_bytes = mission_of(scenario, config).to_bytes()
         self.map_bytes = b""
@@ -85,9 +81,7 @@ class WorldNode:
     def run(self) -> TrialResult:
         start = time.perf_counter()
         keys, world = self.keys, self.world
-        with Bus(
-            "world", self.options.connect, credentials=self.options.credentials, tls=self.options.tls
-        ) as bus:
+        with self.options.bus.open("world") as bus:
             self.bus = bus
             bus.serve(keys.mission(), lambda: self.mission_bytes)
             bus.serve(keys.map(), lambda: self.map_bytes)
