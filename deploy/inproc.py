@@ -8,7 +8,7 @@ distributed one feed the brains the same bytes.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,7 +19,7 @@ from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
-from protocol.messages import Command, Frame, Observation, RxBatch
+from protocol.messages import Command, Fault, Frame, Observation, RxBatch
 from protocol.results import TrialResult
 from radio.model import Radio, RadioSettings
 from world_sim.maps import load_map
@@ -47,7 +47,10 @@ def run_trial(
     scenario: Scenario | None = None,
     progress: Callable[[int, int], None] | None = None,
     trace: Trace | None = None,
+    kills: Mapping[int, int] | None = None,
 ) -> TrialResult:
+    """`kills` (agent -> tick) ends an agent's process at that tick, as SIGKILL does in the
+    distributed run: it stays where it stopped, its radio off, and the others go on."""
     start = time.perf_counter()
     if scenario is None:
         scenario = generate(trial_world(config), config)
@@ -62,11 +65,19 @@ def run_trial(
     radio = Radio(config.team.c_range, ideal=ideal, settings=settings, rng=np.random.default_rng(config.seed))
     tick, observations = world.reset()
     inboxes: dict[int, list[Frame]] = {n: [] for n in [BASE, *brains]}
+    kills = dict(kills or {})
     while not world.done:
+        for i in [i for i, k in kills.items() if k <= tick.k]:
+            del kills[i]
+            brains.pop(i, None)
+            world.inject("agent-dead", f"agent={i}")
+            radio.apply(Fault(kind="radio-off", agent=i))
+            world.inject("radio-off", f"agent={i}")
         if trace is not None:
             trace.positions.append([world.positions[i] for i in sorted(world.positions)])
         frames: list[Frame] = []
         commands: dict[int, Command] = {}
+        inboxes = {n: inboxes.get(n, []) for n in [BASE, *brains]}
         for i, brain in brains.items():
             obs = decode(encode(observations[i]), Observation)
             rx = decode(encode(RxBatch(k=tick.k, agent=i, frames=inboxes[i])), RxBatch)
