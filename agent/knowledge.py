@@ -30,6 +30,7 @@ class NodeState:
         self.held: dict[int, dict[int, float]] = {i: {} for i in range(-1, n)}
         self.flags: dict[int, str] = {}
         self.missed: dict[int, float] = {}
+        self.silent: dict[int, float] = {}  # when an agent was found silent where it had to be heard
         self.heard: set[int] = set()  # agents something was heard of since the start
         self.neighbours: set[int] = set()  # nodes heard directly during the last tick
         self.plans: dict[int, GroupPlan] = {}  # newest plan heard from each leader
@@ -87,9 +88,10 @@ class NodeState:
         for node, (t, nbrs) in pkt.links.items():
             if node != self.me and -1 <= node < n and t > self.links.get(node, (-1.0, []))[0]:
                 self.links[node] = (t, list(nbrs))
-        for agent, t in pkt.missed.items():
-            if 0 <= agent < n and t > self.missed.get(agent, -1.0):
-                self.missed[agent] = t
+        for mine, theirs in ((self.missed, pkt.missed), (self.silent, pkt.silent)):
+            for agent, t in theirs.items():
+                if 0 <= agent < n and t > mine.get(agent, -1.0):
+                    mine[agent] = t
         if pkt.plan is not None:
             old = self.plans.get(pkt.plan.leader)
             if old is None or pkt.plan.k > old.k:
@@ -121,6 +123,7 @@ class NodeState:
             held={a: dict(v) for a, v in self.held.items() if v},
             flags=dict(self.flags),
             missed=dict(self.missed),
+            silent=dict(self.silent),
             links={a: (t, list(v)) for a, (t, v) in self.links.items()},
             plan=plan,
         )

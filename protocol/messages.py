@@ -157,8 +157,9 @@ class Packet(Message):
     """What a node says on the radio each tick: its pose; the change records its listeners
     may lack; its team knowledge (last known pose of every agent, the records each agent is
     known to hold as a version vector observer -> newest record time, flags such as
-    trapped or infeasible, when an agent was last looked for and not found); and its
-    group's plan."""
+    trapped or infeasible, when an agent was last looked for and not found, when one was
+    last found silent where it had to be heard: its radio taken for dead until it is heard
+    again); and its group's plan."""
 
     TYPE: ClassVar[str] = "pkt"
     src: int = Field(ge=-1)
@@ -171,6 +172,7 @@ class Packet(Message):
     held: dict[int, dict[int, float]] = {}
     flags: dict[int, str] = {}
     missed: dict[int, float] = {}  # agent -> when an interception found it missing (s)
+    silent: dict[int, float] = {}  # agent -> when it was not heard where it had to be heard (s)
     links: dict[int, tuple[float, list[int]]] = {}  # node -> (time, nodes it heard directly then)
     plan: GroupPlan | None = None
 

@@ -85,12 +85,11 @@ def _gone(ep: str, within: float) -> list[int]:
 
 def test_an_agent_killed_is_seen_dead_and_the_trial_goes_on_without_it(tmp_path):
     """SIGKILL to agent 3: the world sees it gone within 2 s by its liveliness, leaves it where
-    it stopped with its radio off and no longer counts it as a relay; the others go on. (That
-    the survivors then re-form the chain is the strategies' part: not asserted here; see the
-    issue notes for where it stands.)"""
+    it stopped with its radio off and no longer counts it as a relay; the others find it
+    silent, replan without it and form the chain with the six left (six suffice on seed 8)."""
     ep, out, rec = free_endpoint(), tmp_path / "run", tmp_path / "trial.mcap"
     run = start("run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json",
-                "--realtime", "2", "--time-limit", "30", "--record", str(rec))  # fmt: skip
+                "--realtime", "4", "--time-limit", "300", "--record", str(rec))  # fmt: skip
     try:
         _started(out / "logs")
         time.sleep(1.0)
@@ -105,6 +104,7 @@ def test_an_agent_killed_is_seen_dead_and_the_trial_goes_on_without_it(tmp_path)
     seen = _logged_at(out / "logs" / "world.log", "agent 3 is gone")
     assert seen - killed_at < 2.0
     result = json.loads(run_out)
+    assert result["status"] == "success"
     assert [f["kind"] for f in result["faults"]] == ["agent-dead", "radio-off"]
     assert 3 not in [link["agent"] for link in result["chain"]]
     dead_at = result["faults"][0]["k"]

@@ -219,3 +219,30 @@ def test_an_agent_flickering_at_the_edge_of_a_link_stays_in_the_group():
         seen.append(brain.strategy.group())
     assert seen[:4] == [{0, 1}] * 4
     assert seen[4] == {0}
+
+
+def hall_scene(team) -> Scenario:
+    """An open hall, 120 m x 30 m, base at one end and goal at the other: four hops of the
+    30 m range, so a chain needs four of the team."""
+    world = WorldMap("hall", OccupancyGrid(boxed(60, 240), 0.5), (), (5, 15), (115, 15))
+    return Scenario(world, (), tuple(team), 0)
+
+
+def test_pred_forms_the_chain_without_an_agent_whose_process_died():
+    """Agent 2 dies a second in, in the middle of its group: the others find it silent where
+    they should hear it, stop counting on it, and form the chain with the four left."""
+    team = [(8, 15), (10, 12), (12, 15), (10, 18), (14, 12)]
+    config = RunConfig(strategy="pred", base=(5, 15), goal=(115, 15), team=TeamConfig(n_agents=5))
+    alive = run_trial(config, scenario=hall_scene(team))
+    dead = run_trial(config, scenario=hall_scene(team), kills={2: 5})
+    assert alive.status == "success" and 2 in [link.agent for link in alive.chain]
+    assert dead.status == "success"
+    assert [f.kind for f in dead.faults] == ["agent-dead", "radio-off"]
+    assert 2 not in [link.agent for link in dead.chain]
+
+
+def test_pred_concludes_infeasible_when_the_team_left_is_too_small():
+    team = [(8, 15), (10, 12), (12, 15), (10, 18)]
+    config = RunConfig(strategy="pred", base=(5, 15), goal=(115, 15), team=TeamConfig(n_agents=4))
+    assert run_trial(config, scenario=hall_scene(team)).status == "success"
+    assert run_trial(config, scenario=hall_scene(team), kills={1: 5}).status == "infeasible"

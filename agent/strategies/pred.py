@@ -48,6 +48,7 @@ STALL = 15.0  # s at a goal with the chain's neighbours missing before the plan 
 REPLAN_EVERY = 25  # ticks: predictions move with time even when information does not
 HANDOVER_SLACK = 2.0  # s: records this recent need not have reached an intercepted agent
 GROUP_MEMORY = 10  # ticks an agent stays in my group after its last link to me
+SILENT = 2.5  # s without news, just past GROUP_MEMORY, before an agent that should be heard is missed
 Leg = tuple[float, float, int]
 
 
@@ -69,6 +70,7 @@ class PredStrategy(Strategy):
         self.leg_grid: OccupancyGrid = brain.belief.grid
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
+        self._predicted: dict[tuple, ChainPlan] = {}
         # the paper's cycle fix (end of Sect. 5): of two groups, only the one whose leader has
         # the smaller id intercepts; the other keeps its chain and is come to
         self.cycle_fix = brain.mission.cycle_fix
@@ -96,6 +98,35 @@ class PredStrategy(Strategy):
             self._group = (b.k, set().union(*(g for _, g in seen)))
         return set(self._group[1])
 
+    def look_for_silent(self, group: set[int]) -> None:
+        """An agent that left my group SILENT s ago, and could not have got out of my hearing
+        since (wherever it went at full speed from its last known place, I would see it in
+        range), has lost its radio: it counts missed, as at an interception point. A robot
+        whose process died stays where it stopped, silent; without this the team would count
+        on it as a relay, or wait for it, forever. One that is heard again is back."""
+        b = self.brain
+        node, c, v = b.node, b.mission.team.c_range, b.mission.team.speed
+        grid = b.belief.grid
+        for j in range(b.mission.n_agents):
+            x, y, tj = node.poses[j]
+            silent = b.t - tj
+            if j in group or silent < SILENT or node.missed.get(j, -1.0) > tj:
+                continue
+            r = v * silent  # how far it may have gone
+            if distance(b.pose, (x, y)) + r > c:
+                continue
+            around = [
+                (x + r * math.cos(a), y + r * math.sin(a))
+                for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)
+            ]
+            if all(line_of_sight(grid, b.pose, q) for q in [(x, y), *around]):
+                node.missed[j] = node.silent[j] = b.t
+
+    def silent(self, j: int) -> bool:
+        """Found silent since its last news: its radio is taken for dead."""
+        node = self.brain.node
+        return node.silent.get(j, -1.0) > node.poses[j][2]
+
     def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
         """Trapped, or looked for at the end of its predicted path and not found there: no
         more interceptions of it until there is news of it."""
@@ -110,6 +141,7 @@ class PredStrategy(Strategy):
     def decide(self):
         b = self.brain
         group = self.group()
+        self.look_for_silent(group)
         if self.no_chain():
             return self.concluded(group)
         leader = min(group)
@@ -209,8 +241,11 @@ class PredStrategy(Strategy):
         return None
 
     def chain_holds(self, plan: GroupPlan) -> bool:
-        """Whether the plan's chain still stands on what this agent now believes."""
+        """Whether the plan's chain still stands on what this agent now believes: its links
+        clear, and none of its relays found silent since."""
         b = self.brain
+        if any(self.silent(a) for a in plan.order):
+            return False
         grid = b.belief.grid
         hops = [b.mission.base] + [plan.goals[a] for a in plan.order if a in plan.goals]
         if not all(grid.is_free(*p) for p in hops[1:]):
@@ -267,9 +302,7 @@ class PredStrategy(Strategy):
         last = {j: node.position(j) for j in others}
         leader_of: dict[int, int] = {}
         for g in components(comm_graph(grid, last, m.team.c_range)) if last else []:
-            info = self.predicted_information(g, grid)
-            everyone = {a: node.position(a) for a in range(m.n_agents) if not self.lost(a, group)}
-            plan = self.chain_plan(everyone, info)
+            plan = self.predicted_plan(g, group, grid)
             for j in g:
                 leader_of[j] = min(g)
                 predicted[j] = plan
@@ -347,6 +380,23 @@ class PredStrategy(Strategy):
         x, y = node.position(best[1])
         routes = {a: [(x, y, best[1])] for a in group}
         return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
+
+    def predicted_plan(self, g: list[int], group: set[int], grid: OccupancyGrid) -> ChainPlan:
+        """Group g's plan by Alg. 1 on its predicted information, made once per news of g:
+        g planned with what it knew when we parted, not with where my group has gone since.
+        Re-made as my group moves, the prediction (and the interception point taken from it)
+        would move with us, and a lone interceptor would turn back and forth forever."""
+        b = self.brain
+        node = b.node
+        info = self.predicted_information(g, grid)
+        counted = frozenset(a for a in range(b.mission.n_agents) if not self.lost(a, group))
+        key = (info.digest, tuple(g), tuple(node.poses[j] for j in g), counted)
+        hit = self._predicted.get(key)
+        if hit is None:
+            if len(self._predicted) > 16:
+                self._predicted.clear()
+            hit = self._predicted[key] = self.chain_plan({a: node.position(a) for a in sorted(counted)}, info)
+        return hit
 
     def predicted_information(self, g: list[int], grid: OccupancyGrid) -> OccupancyGrid:
         """I_i^k: what group g is known to hold, plus what it would see from where it was."""
@@ -442,7 +492,8 @@ class PredStrategy(Strategy):
         b = self.brain
         m, node = b.mission, b.node
         grid = self.optimistic(b.belief.grid)
-        positions = {a: node.position(a) for a in range(m.n_agents)}
+        # an agent found silent since its last news has lost its radio: it is not counted on
+        positions = {a: node.position(a) for a in range(m.n_agents) if not self.silent(a)}
         key = (grid.digest, tuple(sorted(positions.items())))
         if self._no_chain is None or self._no_chain[0] != key:
             self._no_chain = (key, self.chain_plan(positions, grid))
