@@ -155,6 +155,10 @@ class NodeState:
             depth += 1
         return {a for a in reach if a >= 0}
 
+    def is_silent(self, agent: int) -> bool:
+        """Found silent since its last news: its radio is taken for dead until it is heard."""
+        return self.silent.get(agent, -1.0) > self.poses[agent][2]
+
     def position(self, agent: int) -> tuple[float, float]:
         x, y, _ = self.poses[agent]
         return (x, y)

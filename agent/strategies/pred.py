@@ -122,11 +122,6 @@ class PredStrategy(Strategy):
             if all(line_of_sight(grid, b.pose, q) for q in [(x, y), *around]):
                 node.missed[j] = node.silent[j] = b.t
 
-    def silent(self, j: int) -> bool:
-        """Found silent since its last news: its radio is taken for dead."""
-        node = self.brain.node
-        return node.silent.get(j, -1.0) > node.poses[j][2]
-
     def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
         """Trapped, or looked for at the end of its predicted path and not found there: no
         more interceptions of it until there is news of it."""
@@ -244,7 +239,7 @@ class PredStrategy(Strategy):
         """Whether the plan's chain still stands on what this agent now believes: its links
         clear, and none of its relays found silent since."""
         b = self.brain
-        if any(self.silent(a) for a in plan.order):
+        if any(b.node.is_silent(a) for a in plan.order):
             return False
         grid = b.belief.grid
         hops = [b.mission.base] + [plan.goals[a] for a in plan.order if a in plan.goals]
@@ -493,7 +488,7 @@ class PredStrategy(Strategy):
         m, node = b.mission, b.node
         grid = self.optimistic(b.belief.grid)
         # an agent found silent since its last news has lost its radio: it is not counted on
-        positions = {a: node.position(a) for a in range(m.n_agents) if not self.silent(a)}
+        positions = {a: node.position(a) for a in range(m.n_agents) if not node.is_silent(a)}
         key = (grid.digest, tuple(sorted(positions.items())))
         if self._no_chain is None or self._no_chain[0] != key:
             self._no_chain = (key, self.chain_plan(positions, grid))
