@@ -34,7 +34,7 @@ from agent.motion import PathFollower
 from agent.paths import plan_path, point_at
 from agent.strategies.base import Strategy
 from agent.trapped import TrappedRoutine
-from protocol.comms import comm_graph, components
+from protocol.comms import BASE, comm_graph, components, hop_path
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 from protocol.lidar import cast, seen_cells
@@ -49,6 +49,8 @@ REPLAN_EVERY = 25  # ticks: predictions move with time even when information doe
 HANDOVER_SLACK = 2.0  # s: records this recent need not have reached an intercepted agent
 GROUP_MEMORY = 10  # ticks an agent stays in my group after its last link to me
 SILENT = 2.5  # s without news, just past GROUP_MEMORY, before an agent that should be heard is missed
+HANDSHAKE = 5.0  # s an interceptor stays with the target it met until they hold the same records
+HANDSHAKE_GAP = 5.0  # m: close enough to a target met; nearer, the interceptor waits where it is
 Leg = tuple[float, float, int]
 
 
@@ -71,17 +73,17 @@ class PredStrategy(Strategy):
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
         self._predicted: dict[tuple, ChainPlan] = {}
-        # the paper's cycle fix (end of Sect. 5): of two groups, only the one whose leader has
-        # the smaller id intercepts; the other keeps its chain and is come to
         self.cycle_fix = brain.mission.cycle_fix
         self.early_intercept = EARLY_INTERCEPT
         self.abandoned: set[tuple] = set()  # whole-team plans given up as stalled
         self._stalled_since: float | None = None
         self._endorsed: GroupPlan | None = None
         self._optimistic: tuple[tuple, OccupancyGrid] | None = None
+        self._optimistic_other: dict[tuple, tuple[tuple, OccupancyGrid]] = {}
         self._no_chain: tuple[tuple, ChainPlan] | None = None
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
         self._group: tuple[int, set[int]] = (-1, set())
+        self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
@@ -139,6 +141,9 @@ class PredStrategy(Strategy):
         self.look_for_silent(group)
         if self.no_chain():
             return self.concluded(group)
+        wp = self.handshake(group)
+        if wp is not None:
+            return wp, "active"
         leader = min(group)
         plan = None
         if leader != b.me:
@@ -167,6 +172,32 @@ class PredStrategy(Strategy):
         wp, status = self.follow_legs(group)
         self.watch_for_stall(plan, group, status)
         return wp, status
+
+    def handshake(self, group: set[int]) -> tuple[float, float] | None:
+        """On meeting the target of my interception, stay with it until the two of us hold
+        the same records. Meeting puts us in one group, and the group's plan, made on what
+        the first tick of contact carried (poses, not yet the records), may send us apart at
+        once: at the edge of a link (a corner, the range) the two of us would then meet and
+        part every few ticks, each time without the news, for as long as the trial lasts."""
+        b = self.brain
+        target, until = self._handshake
+        if target < 0 and self.legs and self.legs[0][2] >= 0 and self.legs[0][2] in group:
+            target, until = self.legs[0][2], b.t + HANDSHAKE
+        if target < 0 or target not in group or b.t > until or self.exchanged(target):
+            self._handshake = (-1, 0.0)
+            return None
+        self._handshake = (target, until)
+        there = b.node.position(target)
+        return b.pose if distance(b.pose, there) < HANDSHAKE_GAP else there
+
+    def exchanged(self, target: int) -> bool:
+        """The target holds my records and I hold the ones it says it holds."""
+        b = self.brain
+        theirs = b.node.held.get(target, {})
+        mine = b.belief.held
+        return all(theirs.get(o, -1.0) >= t for o, t in mine.items()) and all(
+            mine.get(o, -1.0) >= t for o, t in theirs.items()
+        )
 
     def concluded(self, group: set[int]):
         """No chain can be formed: say so, and carry the news (and the information behind it)
@@ -316,6 +347,10 @@ class PredStrategy(Strategy):
             return self.whole_team_plan(group)
         # Alg. 3: interceptions along the chain order, for the members of my group
         order = plan.order
+        meet = self.plans_meet(plan, group, predicted, where)
+        # interceptions my group is on: one is seen through (see below)
+        f = self.following
+        on = {(a, leg[2]) for a, legs in (f.routes.items() if f else ()) for leg in legs if leg[2] >= 0}
         routes: dict[int, list[Leg]] = {}
         for idx, a in enumerate(order):
             if a not in group:
@@ -325,13 +360,18 @@ class PredStrategy(Strategy):
                 if nb is None or nb in group or nb not in predicted or self.lost(nb, group, travel[nb]):
                     continue
                 due = node.poses[nb][2] + travel[nb] / v  # when it should have been in place
-                if self.cycle_fix and leader_of[nb] < min(group) and t <= due + 3 * OVERDUE_SLACK:
+                if self.cycle_fix and self.cycling(nb, leader_of, group) and t <= due + 3 * OVERDUE_SLACK:
                     continue  # that group intercepts us: our chain stays fixed for it to come to
                 theirs = predicted[nb].goal_of(nb)
                 ours = plan.goal_of(nb)
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
-                overdue = t > due + OVERDUE_SLACK
-                if differ or overdue:
+                # overdue: it should be where my goal's link would reach it, and I am there
+                overdue = t > due + OVERDUE_SLACK and distance(node.position(a), plan.goal_of(a)) < GOAL_MATCH
+                # one decided is seen through until the news is delivered, unless the plans now
+                # meet: decided afresh at every replan, the reasons (the time, where the agent
+                # is) change on the way and send it back and forth between two plans
+                going = (a, nb) in on and not self.handed_over(nb)
+                if ((differ or going) and not meet) or overdue:
                     legs.append(self.intercept(a, nb, predicted[nb], grid))
             goal = plan.goal_of(a)
             legs.append((goal[0], goal[1], -1))
@@ -342,6 +382,34 @@ class PredStrategy(Strategy):
         return GroupPlan(
             leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
         )
+
+    def plans_meet(self, plan: ChainPlan, group: set[int], predicted, where) -> bool:
+        """Whether my group going to its goals and every other group to the goals of its
+        predicted plan forms a chain from the base to the goal on my belief. Goals come out
+        of an assignment that depends on where the agents are, so two groups with the same
+        information may give one relay point to different agents; that is no reason to
+        intercept anyone: the chain forms all the same. (On the optimistic belief, as the
+        plans are: the doors nobody has looked at are gone to and looked at.)"""
+        m = self.brain.mission
+        final = {a: plan.goal_of(a) for a in group if plan.goal_of(a) is not None}
+        for j, theirs in predicted.items():
+            final[j] = theirs.goal_of(j) or where[j]
+        final[BASE] = m.base
+        adj = comm_graph(self.optimistic(self.brain.belief.grid), final, m.team.c_range)
+        at_goal = [a for a, p in final.items() if a != BASE and distance(p, m.goal) <= m.team.goal_tolerance]
+        return any(hop_path(adj, BASE, a) is not None for a in at_goal)
+
+    def cycling(self, nb: int, leader_of: dict[int, int], group: set[int]) -> bool:
+        """The paper's cycle fix (end of Sect. 5), on a cycle detected: one of nb's group was
+        missed where we went to meet it (it was on its way to meet us, most likely), and of
+        the two groups only the one whose leader has the smaller id goes on intercepting;
+        the other keeps its chain and is come to. Before any miss both go: the group that
+        sees a difference may be the only one that knows of it."""
+        node = self.brain.node
+        if leader_of[nb] >= min(group):
+            return False
+        mates = [j for j, lead in leader_of.items() if lead == leader_of[nb]]
+        return any(node.missed.get(j, -1.0) > node.poses[j][2] for j in mates)
 
     def chain_or_optimistic(self, positions) -> ChainPlan:
         """Alg. 1 on the belief; where that finds no chain, on the optimistic belief. The
@@ -383,18 +451,23 @@ class PredStrategy(Strategy):
         would move with us, and a lone interceptor would turn back and forth forever."""
         b = self.brain
         node = b.node
-        info = self.predicted_information(g, grid)
+        info, stamps = self.predicted_information(g, grid)
         counted = frozenset(a for a in range(b.mission.n_agents) if not self.lost(a, group))
         key = (info.digest, tuple(g), tuple(node.poses[j] for j in g), counted)
         hit = self._predicted.get(key)
         if hit is None:
             if len(self._predicted) > 16:
                 self._predicted.clear()
-            hit = self._predicted[key] = self.chain_plan({a: node.position(a) for a in sorted(counted)}, info)
+            positions = {a: node.position(a) for a in sorted(counted)}
+            hit = self.chain_plan(positions, info)
+            if not hit.ok:  # as my group would: go and look at the doors it has not seen
+                hit = self.chain_plan(positions, self.optimistic(info, stamps))
+            self._predicted[key] = hit
         return hit
 
-    def predicted_information(self, g: list[int], grid: OccupancyGrid) -> OccupancyGrid:
-        """I_i^k: what group g is known to hold, plus what it would see from where it was."""
+    def predicted_information(self, g: list[int], grid: OccupancyGrid) -> tuple[OccupancyGrid, dict]:
+        """I_i^k: what group g is known to hold, plus what it would see from where it was;
+        and the records it is made of."""
         b = self.brain
         node = b.node
         key = (b.belief.digest, tuple(g), tuple(node.poses[j] for j in g))
@@ -414,14 +487,17 @@ class PredStrategy(Strategy):
             seen[fr, fc] = True
             seen[hr, hc] = True
         occ = m.prior.occupied.copy()
-        for (r, c), (t, o, state) in b.belief.stamps.items():
+        stamps = {}
+        for (r, c), st in b.belief.stamps.items():
+            t, o, state = st
             if t <= held.get(o, -1.0) or seen[r, c]:
                 occ[r, c] = state
+                stamps[(r, c)] = st
         info = m.prior.with_occupied(occ)
         if len(self._info_cache) > 16:
             self._info_cache.clear()
-        self._info_cache[key] = info
-        return info
+        self._info_cache[key] = (info, stamps)
+        return info, stamps
 
     def intercept(self, a: int, nb: int, theirs: ChainPlan, grid: OccupancyGrid) -> Leg:
         """Earliest point of nb's predicted path that agent a reaches in time, else its end."""
@@ -444,16 +520,19 @@ class PredStrategy(Strategy):
                 return (q[0], q[1], nb)
         return (end[0], end[1], nb)
 
-    def optimistic(self, grid: OccupancyGrid) -> OccupancyGrid:
+    def optimistic(self, grid: OccupancyGrid, stamps: dict | None = None) -> OccupancyGrid:
         """The belief with every door of the building plan that nobody has looked at open:
         the best the world could be. A door looked at is what was seen of it: open if any
         of it was seen free (the cells seen occupied stay so), else closed, all of it (a
-        cell the scans missed at the edge of a closed door is no way through)."""
-        key = (grid.digest, self.brain.belief.digest)
-        hit = self._optimistic
+        cell the scans missed at the edge of a closed door is no way through). `stamps`:
+        the records the grid was made from, when it is not my belief (another group's
+        predicted information: the doors it has looked at are its own)."""
+        mine = stamps is None
+        key = (grid.digest, self.brain.belief.digest if mine else len(stamps))
+        hit = self._optimistic if mine else self._optimistic_other.get(key)
         if hit is not None and hit[0] == key:
             return hit[1]
-        stamps = self.brain.belief.stamps
+        stamps = self.brain.belief.stamps if mine else stamps
         opened_r, opened_c, shut_r, shut_c = [], [], [], []
         for rows, cols in self.brain.node.each_door_cells():
             seen = [stamps.get(cell) for cell in zip(rows.tolist(), cols.tolist(), strict=True)]
@@ -476,7 +555,12 @@ class PredStrategy(Strategy):
             r, c = np.concatenate(opened_r), np.concatenate(opened_c)
             if out.occupied[r, c].any():
                 out = out.with_cells(r, c, False)
-        self._optimistic = (key, out)
+        if mine:
+            self._optimistic = (key, out)
+        else:
+            if len(self._optimistic_other) > 16:
+                self._optimistic_other.clear()
+            self._optimistic_other[key] = (key, out)
         return out
 
     def no_chain(self) -> bool:
