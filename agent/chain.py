@@ -32,6 +32,10 @@ TIE_BREAK = 1e-4
 # back to intercept, the other ahead) do not trade goals at each replan and turn round
 STICKY = 10.0
 SAME_GOAL = 1.0  # m: a goal of the new chain this close to an agent's old goal is that goal
+# cost (m) added to every goal but its own for an agent pinned to a goal: large, so that it
+# keeps that goal whenever any assignment allows, and finite, so that one still exists when
+# two agents are pinned to one goal
+PIN = 1e6
 
 NO_PATH = "no-path"  # no path from the base to the goal
 NOT_ENOUGH_AGENTS = "not-enough-agents"  # the chain needs more relays than there are agents
@@ -220,6 +224,7 @@ def plan_chain(
     cache: FieldCache | None = None,
     vias: Sequence[Point] = (),
     prefer: Mapping[int, Point] | None = None,
+    pinned: Mapping[int, Point] | None = None,
 ) -> ChainPlan:
     """Alg. 1 for the agents given (their current positions) on the map given.
 
@@ -228,7 +233,9 @@ def plan_chain(
     each of `vias` (door centres, say) are tried in order of length, and the first the team
     can cover is the chain path. This extends the paper's Alg. 1, which gives up there.
     `prefer` (agent -> the goal it heads for now) makes the assignment keep those goals
-    unless another saves more than STICKY metres.
+    unless another saves more than STICKY metres. `pinned` (agent -> a goal it is taken to
+    go to whatever this plan says: another group's, by prediction) keeps an agent on that
+    goal when it is one of this chain's, so the others' goals are planned around it.
     """
     cache = cache or FieldCache()
     g = grid
@@ -248,6 +255,13 @@ def plan_chain(
             for j, gj in enumerate(goals):
                 if distance(gj, p) <= SAME_GOAL and np.isfinite(weighed[r, j]):
                     weighed[r, j] = max(weighed[r, j] - STICKY, 0.0)
+    for r, a in enumerate(ids):
+        p = (pinned or {}).get(a)
+        own = [j for j, gj in enumerate(goals) if p is not None and distance(gj, p) <= SAME_GOAL]
+        if own:
+            others = np.ones(len(goals), dtype=bool)
+            others[own] = False
+            weighed[r, others] += PIN
     pairs = assign(weighed)
     if pairs is None:
         return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))

@@ -20,13 +20,13 @@ class Strategy:
         self.plan: ChainPlan | None = None
         self.follower = PathFollower()
 
-    def chain_plan(self, positions, grid=None, prefer=None) -> ChainPlan:
+    def chain_plan(self, positions, grid=None, prefer=None, pinned=None) -> ChainPlan:
         """Alg. 1 for the mission, on the belief unless another map is given; `prefer`: the
         goals agents head for now, kept unless others are clearly better."""
         m = self.brain.mission
         grid = self.brain.belief.grid if grid is None else grid
         return plan_chain(
-            grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres, prefer
+            grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres, prefer, pinned
         )
 
     def follow(self, plan: ChainPlan) -> None:

@@ -339,7 +339,9 @@ class PredStrategy(Strategy):
                 where[j] = path[-1] if missed_on_way else point_at(path, v * elapsed)
         positions = {a: node.position(a) for a in sorted(group)}
         positions.update({j: where[j] for j in others})
-        plan = self.chain_or_optimistic(positions)
+        # the others go where their predicted plans send them: my group fills the rest
+        pinned = {j: predicted[j].goal_of(j) for j in others if predicted[j].goal_of(j) is not None}
+        plan = self.chain_or_optimistic(positions, pinned)
         if not plan.ok:
             seek = self.seek_unaccounted(group, grid)
             if seek is not None:
@@ -367,11 +369,11 @@ class PredStrategy(Strategy):
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
                 # overdue: it should be where my goal's link would reach it, and I am there
                 overdue = t > due + OVERDUE_SLACK and distance(node.position(a), plan.goal_of(a)) < GOAL_MATCH
-                # one decided is seen through until the news is delivered, unless the plans now
-                # meet: decided afresh at every replan, the reasons (the time, where the agent
-                # is) change on the way and send it back and forth between two plans
+                # one decided is seen through until the news is delivered: decided afresh at
+                # every replan, the reasons (the time, where the agent is, who is in my group
+                # as it leaves) change on the way and send it back and forth between two plans
                 going = (a, nb) in on and not self.handed_over(nb)
-                if ((differ or going) and not meet) or overdue:
+                if (differ and not meet) or going or overdue:
                     legs.append(self.intercept(a, nb, predicted[nb], grid))
             goal = plan.goal_of(a)
             legs.append((goal[0], goal[1], -1))
@@ -411,17 +413,17 @@ class PredStrategy(Strategy):
         mates = [j for j, lead in leader_of.items() if lead == leader_of[nb]]
         return any(node.missed.get(j, -1.0) > node.poses[j][2] for j in mates)
 
-    def chain_or_optimistic(self, positions) -> ChainPlan:
+    def chain_or_optimistic(self, positions, pinned=None) -> ChainPlan:
         """Alg. 1 on the belief; where that finds no chain, on the optimistic belief. The
         goals of the plan my group follows are kept where they still fit (see STICKY)."""
         f = self.following
         prefer = {a: tuple(g) for a, g in f.goals.items()} if f is not None and f.ok else None
-        plan = self.chain_plan(positions, prefer=prefer)
+        plan = self.chain_plan(positions, prefer=prefer, pinned=pinned)
         if not plan.ok:
             grid = self.brain.belief.grid
             optimistic = self.optimistic(grid)
             if optimistic is not grid:
-                plan = self.chain_plan(positions, optimistic, prefer=prefer)
+                plan = self.chain_plan(positions, optimistic, prefer=prefer, pinned=pinned)
         return plan
 
     def seek_unaccounted(self, group: set[int], grid: OccupancyGrid) -> GroupPlan | None:
