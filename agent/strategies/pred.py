@@ -367,13 +367,15 @@ class PredStrategy(Strategy):
                 theirs = predicted[nb].goal_of(nb)
                 ours = plan.goal_of(nb)
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
+                late = t > due + OVERDUE_SLACK
                 # overdue: it should be where my goal's link would reach it, and I am there
-                overdue = t > due + OVERDUE_SLACK and distance(node.position(a), plan.goal_of(a)) < GOAL_MATCH
+                overdue = late and distance(node.position(a), plan.goal_of(a)) < GOAL_MATCH
                 # one decided is seen through until the news is delivered: decided afresh at
                 # every replan, the reasons (the time, where the agent is, who is in my group
                 # as it leaves) change on the way and send it back and forth between two plans
-                going = (a, nb) in on and not self.handed_over(nb)
-                if (differ and not meet) or going or overdue:
+                # (an overdue one goes on until the target is met or missed: it is looked for)
+                going = (a, nb) in on and (late or not self.handed_over(nb))
+                if (differ and not meet and self.has_news_for(nb)) or going or overdue:
                     legs.append(self.intercept(a, nb, predicted[nb], grid))
             goal = plan.goal_of(a)
             legs.append((goal[0], goal[1], -1))
@@ -604,6 +606,14 @@ class PredStrategy(Strategy):
         b = self.brain
         theirs = b.node.held.get(target, {})
         return all(theirs.get(o, -1.0) >= t - HANDOVER_SLACK for o, t in b.belief.held.items())
+
+    def has_news_for(self, target: int) -> bool:
+        """Whether I hold records the target is not known to hold. An interception hands
+        information over; a target that holds all mine plans on no less than I know, so
+        where its plan still differs from mine (it knows more, or its agents stand elsewhere),
+        a visit would tell it nothing."""
+        theirs = self.brain.node.held.get(target, {})
+        return any(theirs.get(o, -1.0) < t for o, t in self.brain.belief.held.items())
 
     def follow_legs(self, group: set[int]):
         """Along the legs of my route. A leg's path is on the belief, or where the belief
