@@ -60,6 +60,8 @@ def plan_id(plan: GroupPlan) -> tuple:
 
 
 class PredStrategy(Strategy):
+    handshakes = True  # an interceptor stays with the target it met (see handshake)
+
     def __init__(self, brain) -> None:
         super().__init__(brain)
         self.own_plan: GroupPlan | None = None
@@ -141,7 +143,7 @@ class PredStrategy(Strategy):
         self.look_for_silent(group)
         if self.no_chain():
             return self.concluded(group)
-        wp = self.handshake(group)
+        wp = self.handshake(group) if self.handshakes else None
         if wp is not None:
             return wp, "active"
         leader = min(group)

@@ -20,6 +20,8 @@ PATIENCE = 30.0  # s a group waits to be found before it goes searching itself
 
 
 class SearchStrategy(PredStrategy):
+    handshakes = False  # the paper's baseline as it was measured: the pack moves on at once
+
     def __init__(self, brain) -> None:
         super().__init__(brain)
         self._waiting: tuple[frozenset, float] | None = None
