@@ -194,12 +194,9 @@ class PredStrategy(Strategy):
 
     def exchanged(self, target: int) -> bool:
         """The target holds my records and I hold the ones it says it holds."""
-        b = self.brain
-        theirs = b.node.held.get(target, {})
-        mine = b.belief.held
-        return all(theirs.get(o, -1.0) >= t for o, t in mine.items()) and all(
-            mine.get(o, -1.0) >= t for o, t in theirs.items()
-        )
+        mine = self.brain.belief.held
+        theirs = self.brain.node.held.get(target, {})
+        return self.handed_over(target, slack=0.0) and all(mine.get(o, -1.0) >= t for o, t in theirs.items())
 
     def concluded(self, group: set[int]):
         """No chain can be formed: say so, and carry the news (and the information behind it)
@@ -601,21 +598,20 @@ class PredStrategy(Strategy):
         )
 
     # -- acting -------------------------------------------------------------------------
-    def handed_over(self, target: int) -> bool:
+    def handed_over(self, target: int, slack: float = HANDOVER_SLACK) -> bool:
         """Whether the target is known to hold my records (but the last HANDOVER_SLACK s of
         them): an interception is done when the news is delivered, not when a link flickers
         on for a tick at the edge of the range, nor while the group remembers the target."""
         b = self.brain
         theirs = b.node.held.get(target, {})
-        return all(theirs.get(o, -1.0) >= t - HANDOVER_SLACK for o, t in b.belief.held.items())
+        return all(theirs.get(o, -1.0) >= t - slack for o, t in b.belief.held.items())
 
     def has_news_for(self, target: int) -> bool:
         """Whether I hold records the target is not known to hold. An interception hands
         information over; a target that holds all mine plans on no less than I know, so
         where its plan still differs from mine (it knows more, or its agents stand elsewhere),
         a visit would tell it nothing."""
-        theirs = self.brain.node.held.get(target, {})
-        return any(theirs.get(o, -1.0) < t for o, t in self.brain.belief.held.items())
+        return not self.handed_over(target, slack=0.0)
 
     def follow_legs(self, group: set[int]):
         """Along the legs of my route. A leg's path is on the belief, or where the belief
