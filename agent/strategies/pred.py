@@ -80,8 +80,7 @@ class PredStrategy(Strategy):
         self.abandoned: set[tuple] = set()  # whole-team plans given up as stalled
         self._stalled_since: float | None = None
         self._endorsed: GroupPlan | None = None
-        self._optimistic: tuple[tuple, OccupancyGrid] | None = None
-        self._optimistic_other: dict[tuple, tuple[tuple, OccupancyGrid]] = {}
+        self._optimistic: dict[tuple, OccupancyGrid] = {}  # by grid, and the records behind it
         self._no_chain: tuple[tuple, ChainPlan] | None = None
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
         self._group: tuple[int, set[int]] = (-1, set())
@@ -388,7 +387,7 @@ class PredStrategy(Strategy):
 
     def plans_meet(self, plan: ChainPlan, group: set[int], predicted, where) -> bool:
         """Whether my group going to its goals and every other group to the goals of its
-        predicted plan forms a chain from the base to the goal on my belief. Goals come out
+        predicted plan forms a chain from the base to the goal. Goals come out
         of an assignment that depends on where the agents are, so two groups with the same
         information may give one relay point to different agents; that is no reason to
         intercept anyone: the chain forms all the same. (On the optimistic belief, as the
@@ -532,9 +531,9 @@ class PredStrategy(Strategy):
         predicted information: the doors it has looked at are its own)."""
         mine = stamps is None
         key = (grid.digest, self.brain.belief.digest if mine else len(stamps))
-        hit = self._optimistic if mine else self._optimistic_other.get(key)
-        if hit is not None and hit[0] == key:
-            return hit[1]
+        hit = self._optimistic.get(key)
+        if hit is not None:
+            return hit
         stamps = self.brain.belief.stamps if mine else stamps
         opened_r, opened_c, shut_r, shut_c = [], [], [], []
         for rows, cols in self.brain.node.each_door_cells():
@@ -558,12 +557,9 @@ class PredStrategy(Strategy):
             r, c = np.concatenate(opened_r), np.concatenate(opened_c)
             if out.occupied[r, c].any():
                 out = out.with_cells(r, c, False)
-        if mine:
-            self._optimistic = (key, out)
-        else:
-            if len(self._optimistic_other) > 16:
-                self._optimistic_other.clear()
-            self._optimistic_other[key] = (key, out)
+        if len(self._optimistic) > 16:
+            self._optimistic.clear()
+        self._optimistic[key] = out
         return out
 
     def no_chain(self) -> bool:
