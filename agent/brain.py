@@ -19,11 +19,13 @@ from protocol.mission import Mission
 
 
 class Brain:
-    def __init__(self, me: int, mission: Mission) -> None:
+    def __init__(self, me: int, mission: Mission, cache: FieldCache | None = None) -> None:
+        """`cache`: fields are a pure function of map and source, so brains in one process
+        (the in-process runner) may share one; each agent process has its own."""
         self.me = me
         self.mission = mission
         self.node = NodeState(me, mission)
-        self.cache = FieldCache()
+        self.cache = cache if cache is not None else FieldCache()
         self.k = 0
         self.pose = tuple(mission.start[me])
         self.sent_pose = self.pose

@@ -12,16 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import time
 
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+from protocol.session import free_loopback_endpoint as free_endpoint
 
 
 def run(*args: str) -> tuple[dict, float]:

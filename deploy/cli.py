@@ -377,6 +377,26 @@ def cmd_bench_paper(args) -> int:
     return 0
 
 
+def cmd_bench_perf(args) -> int:
+    import json
+
+    from deploy.perf import perf, table_text
+
+    if args.repeats < 1:
+        raise UserError(f"--repeats {args.repeats}: give at least 1")
+    if args.time_limit <= 0:
+        raise UserError(f"--time-limit {args.time_limit}: give a positive number of seconds")
+    result = perf(
+        args.repeats,
+        tuple(args.seeds),
+        args.time_limit,
+        distributed_run=not args.no_distributed,
+        progress=lambda msg: print(f"relink bench perf: {msg}", file=sys.stderr, flush=True),
+    )
+    print(json.dumps(result, indent=2) if args.json else table_text(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="relink", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -504,6 +524,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, metavar="DIR", help="results.csv, summary.json and figures go here"
     )
     b.set_defaults(func=cmd_bench_paper)
+    b = bsub.add_parser("perf", help="what it costs here: planning, lidar, ticks/s, radio, bytes, memory")
+    b.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    b.add_argument("--repeats", type=int, default=30, help="timings per kernel (default 30)")
+    b.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[8],
+        help="pred trials timed inside (default 8; the first also gives the ticks per second)",
+    )
+    b.add_argument("--time-limit", type=float, default=600.0, help="simulated seconds per trial (600)")
+    b.add_argument("--no-distributed", action="store_true", help="skip the distributed run (about a minute)")
+    b.set_defaults(func=cmd_bench_perf)
     return parser
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from agent.base_station import BaseStation
 from agent.brain import Brain
+from agent.fields import FieldCache
 from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
@@ -26,6 +27,9 @@ from world_sim.maps import load_map
 from world_sim.scenario import Scenario, mission_of
 from world_sim.world import World
 from world_sim.worldmap import WorldMap
+
+SHARED_FIELDS = 48  # fields kept per agent in the team's shared cache (an agent's own keeps 128)
+SHARED_BYTES = 512 * 2**20  # and no more than this much of them
 
 
 @dataclass
@@ -57,7 +61,11 @@ def run_trial(
     ideal = config.strategy == "full"
     world = World(scenario, config, reveal_truth=ideal)
     mission = mission_of(scenario, config)
-    brains = {i: Brain(i, mission) for i in range(mission.n_agents)}
+    # one field cache for the team: the agents of a group plan on one belief, so they would
+    # compute the same fields (results are the same: a field is a function of map and source)
+    cells = scenario.world.prior.occupied.size
+    fields = FieldCache(capacity=max(64, min(SHARED_FIELDS * mission.n_agents, SHARED_BYTES // (8 * cells))))
+    brains = {i: Brain(i, mission, fields) for i in range(mission.n_agents)}
     base = BaseStation(mission)
     air = config.radio
     settings = RadioSettings(loss=air.loss, latency=air.latency, bandwidth=air.bandwidth)

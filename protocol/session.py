@@ -7,6 +7,7 @@ known path and nothing is discovered behind the user's back.
 from __future__ import annotations
 
 import json
+import socket
 import time
 from collections.abc import Sequence
 
@@ -15,6 +16,13 @@ import zenoh
 from protocol.security import Credentials, Tls
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+def free_loopback_endpoint() -> str:
+    """A TCP endpoint on 127.0.0.1 with a port nobody listens on now (tests, benchmarks)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 class SessionError(RuntimeError):

@@ -3,18 +3,13 @@ subprocess (never a fork), and the live processes of a run."""
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
+from protocol.session import free_loopback_endpoint as free_endpoint  # noqa: F401
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def relink(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:

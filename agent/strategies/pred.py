@@ -85,6 +85,7 @@ class PredStrategy(Strategy):
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
         self._group: tuple[int, set[int]] = (-1, set())
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
+        self.groups_seen = 1  # groups my information showed at the last planning step
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
@@ -325,7 +326,9 @@ class PredStrategy(Strategy):
         travel: dict[int, float] = {}
         last = {j: node.position(j) for j in others}
         leader_of: dict[int, int] = {}
-        for g in components(comm_graph(grid, last, m.team.c_range)) if last else []:
+        parts = components(comm_graph(grid, last, m.team.c_range)) if last else []
+        self.groups_seen = 1 + len(parts)
+        for g in parts:
             plan = self.predicted_plan(g, group, grid)
             for j in g:
                 leader_of[j] = min(g)

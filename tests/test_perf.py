@@ -1,0 +1,73 @@
+"""`relink bench perf`: its timers put back what they wrap, its split scenes have the groups
+asked for, and the CLI prints every figure (short trials; the distributed run once, briefly)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from procs import relink
+
+from deploy import perf
+from deploy.inproc import trial_world
+from deploy.trials import generate
+from protocol.comms import comm_graph, components
+from protocol.config import RunConfig
+from world_sim.scenario import mission_of
+
+
+class Thing:
+    def work(self, x):
+        return 2 * x
+
+
+def test_timed_records_each_call_and_puts_the_original_back():
+    original = Thing.work
+    sink: list = []
+    with perf.timed(Thing, "work", sink, label=lambda self: "lbl"):
+        assert Thing().work(3) == 6
+        assert Thing().work(4) == 8
+    assert Thing.work is original
+    assert [lbl for lbl, _ in sink] == ["lbl", "lbl"] and all(dt >= 0 for _, dt in sink)
+
+
+def test_stats_ms_is_median_and_p90_in_ms():
+    s = perf.stats_ms([0.001 * i for i in range(1, 11)])
+    assert s["n"] == 10 and s["median_ms"] == pytest.approx(5.5) and s["p90_ms"] == pytest.approx(9.1)
+    assert perf.stats_ms([]) == {"median_ms": None, "p90_ms": None, "n": 0}
+
+
+@pytest.mark.parametrize("n_groups", [2, 3, 5])
+def test_split_team_leaves_agent_0_alone_and_the_others_in_the_groups_asked_for(n_groups):
+    config = RunConfig(strategy="pred", seed=8)
+    mission = mission_of(generate(trial_world(config), config), config)
+    start = perf.split_team(mission, n_groups, np.random.default_rng(1))
+    adj = comm_graph(mission.prior, dict(enumerate(start)), mission.team.c_range)
+    assert adj[0] == set()
+    assert len(components({i: adj[i] for i in range(1, len(start))})) == n_groups - 1
+
+
+def test_bench_perf_json_has_every_figure():
+    p = relink("bench", "perf", "--json", "--repeats", "1", "--time-limit", "3", timeout=300)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    k, i, d = out["kernels"], out["inprocess"], out["distributed"]
+    for s in (k["distance_field"], k["alg1_cold"], k["alg1_warm"], i["world_lidar_per_tick"]):
+        assert s["median_ms"] > 0
+    assert set(out["pred_step"]) == {"2", "3", "5"}
+    assert all(s["cold"]["median_ms"] > s["warm"]["median_ms"] > 0 for s in out["pred_step"].values())
+    ticks = round(3 / RunConfig().dt)
+    assert i["ticks_per_s"]["full"]["ticks"] == i["ticks_per_s"]["pred"]["ticks"] == ticks
+    assert i["radio_payload_per_agent_tick"]["bytes_mean"] > 0
+    assert d["ticks"] > 1 and d["ticks_per_s"] > 0
+    assert all(d["bus_bytes_per_agent_tick"][kind] > 0 for kind in ("tx", "rx", "obs"))
+    assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent"}
+
+
+@pytest.mark.parametrize(
+    "args, says", [(["--repeats", "0"], "--repeats 0"), (["--time-limit", "-1"], "--time-limit -1")]
+)
+def test_bench_perf_bad_input_gets_one_line(args, says):
+    p = relink("bench", "perf", *args)
+    assert p.returncode == 2 and says in p.stderr and "Traceback" not in p.stderr
