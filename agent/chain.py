@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 
 from agent.fields import FieldCache, value_at
@@ -268,6 +269,39 @@ def plan_chain(
     assignment = {ids[r]: j for r, j in pairs}
     paths = LazyPaths(g, {a: (agents[a], goals[j], fields[j]) for a, j in assignment.items()})
     return ChainPlan(True, None, chain, tuple(goals), assignment, paths)
+
+
+def chain_feasible(
+    grid: OccupancyGrid,
+    agents: Mapping[int, Point],
+    base: Point,
+    goal: Point,
+    c_range: float,
+    cache: FieldCache | None = None,
+    vias: Sequence[Point] = (),
+) -> bool:
+    """Whether `plan_chain` with these arguments is ok, at one field per map where it can be
+    told without the others: the march reaches exactly the 4-connected free region of its
+    source, so with every agent in the region of every goal every cost is finite, and the
+    assignment exists as soon as there are agents enough. Otherwise Alg. 1 decides."""
+    cache = cache or FieldCache()
+    chain, goals = _chain_goals(grid, base, goal, c_range, len(agents), vias, cache.field(grid, goal), cache)
+    if isinstance(goals, str):
+        return False
+    if len(agents) >= len(goals):
+        key = ("regions", grid.digest)
+        regions = cache.extra.get(key)
+        if regions is None:
+            regions = cache.extra[key] = ndimage.label(~grid.occupied)[0]  # 4-connected; 0: occupied
+
+        def region(p: Point) -> int:
+            row, col = grid.cell_of(*p)
+            return int(regions[row, col]) if grid.in_bounds(row, col) else 0
+
+        found = {region(p) for p in [*goals, *agents.values()]}
+        if len(found) == 1 and 0 not in found:
+            return True
+    return plan_chain(grid, agents, base, goal, c_range, cache, vias).ok
 
 
 class LazyPaths(Mapping):

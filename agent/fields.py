@@ -29,8 +29,14 @@ def _centres(shape: tuple[int, int], resolution: float, origin: tuple[float, flo
 _WINDOW = 3  # cells around the source where the seed's signed distance is written exactly
 
 
-def distance_field(grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarray:
-    """Geodesic distance (m) from `source` to every cell centre; inf where unreachable."""
+def distance_field(
+    grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
+) -> np.ndarray:
+    """Geodesic distance (m) from `source` to every cell centre; inf where unreachable.
+
+    `within` (m): the march stops past that distance and the cells beyond read inf; the
+    march accepts cells in order of distance, so the ones within are what the whole field
+    has, to the last bit (a reader that needs nothing farther pays for no more)."""
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
         return np.full(grid.shape, np.inf)
@@ -45,8 +51,9 @@ def distance_field(grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarr
     xs, ys = _centres(grid.shape, res, grid.origin)
     local = np.hypot(xs[:, c_lo:c_hi] - source[0], ys[r_lo:r_hi, :] - source[1]) - r0
     phi[r_lo:r_hi, c_lo:c_hi] = np.minimum(local, 1.0)
+    narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * res  # 0: no band
     try:
-        d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=res)
+        d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=res, narrow=narrow)
     except ValueError:  # nothing to march into: the source cell is walled in
         field = np.full(grid.shape, np.inf)
         field[row, col] = float(np.hypot(*(np.array(grid.center_of(row, col)) - source)))
@@ -75,16 +82,22 @@ class FieldCache:
         self.computed = 0
         self.extra: dict[tuple, object] = {}  # other per-map results planners keep beside the fields
 
-    def field(self, grid: OccupancyGrid, source: tuple[float, float]) -> np.ndarray:
-        key = (grid.digest, float(source[0]), float(source[1]))
-        f = self._fields.get(key)
-        if f is not None:
-            self._fields.move_to_end(key)
-            return f
-        f = distance_field(grid, source)
+    def field(
+        self, grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
+    ) -> np.ndarray:
+        """The whole field; with `within`, one that is exact up to that distance (the whole
+        one if cached) and inf beyond."""
+        whole = (grid.digest, float(source[0]), float(source[1]))
+        keys = [whole] if within is None else [whole, (*whole, float(within))]
+        for key in keys:
+            f = self._fields.get(key)
+            if f is not None:
+                self._fields.move_to_end(key)
+                return f
+        f = distance_field(grid, source, within)
         f.setflags(write=False)
         self.computed += 1
-        self._fields[key] = f
+        self._fields[keys[-1]] = f
         if len(self._fields) > self.capacity:
             self._fields.popitem(last=False)
         return f

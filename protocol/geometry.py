@@ -73,20 +73,69 @@ def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, floa
 
 def line_of_sight(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]) -> bool:
     """True when no cell the segment touches is occupied (or outside the grid)."""
-    occ = grid.occupied
-    ny, nx = occ.shape
-    for _, row, col in supercover(grid, a, b):
-        if not (0 <= row < ny and 0 <= col < nx) or occ[row, col]:
-            return False
-    return True
+    return first_blocked(grid, a, b) is None
 
 
 def first_blocked(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]) -> float | None:
-    """Fraction of a->b at which the segment first enters an occupied cell, or None."""
-    occ = grid.occupied
-    ny, nx = occ.shape
-    for t, row, col in supercover(grid, a, b):
-        if not (0 <= row < ny and 0 <= col < nx) or occ[row, col]:
+    """Fraction of a->b at which the segment first enters an occupied cell, or None.
+
+    `supercover` walked inline, cell reads on the grid's bytes: the planner asks this some
+    hundred thousand times a trial (relay placement, path shortcuts, who hears whom)."""
+    occ = grid.flat_occupied
+    ny, nx = grid.shape
+    u0, v0 = grid.to_cells(*a)
+    u1, v1 = grid.to_cells(*b)
+    du, dv = u1 - u0, v1 - v0
+    col, row = math.floor(u0), math.floor(v0)
+    end_col, end_row = math.floor(u1), math.floor(v1)
+    if not (0 <= row < ny and 0 <= col < nx) or occ[row * nx + col]:
+        return 0.0
+    step_c = 1 if du > 0 else -1
+    step_r = 1 if dv > 0 else -1
+    inf = math.inf
+    if du != 0.0:
+        next_u = col + 1 if du > 0 else col
+        t_max_c, t_delta_c = (next_u - u0) / du, abs(1.0 / du)
+    else:
+        t_max_c, t_delta_c = inf, inf
+    if dv != 0.0:
+        next_v = row + 1 if dv > 0 else row
+        t_max_r, t_delta_r = (next_v - v0) / dv, abs(1.0 / dv)
+    else:
+        t_max_r, t_delta_r = inf, inf
+    n = abs(end_col - col) + abs(end_row - row)
+    while n > 0:
+        if abs(t_max_c - t_max_r) < 1e-9 and col != end_col and row != end_row:
+            t = t_max_c
+            if t > 1.0 + 1e-9:
+                return None
+            # exactly through a corner: both side cells are touched
+            r, c = row, col + step_c
+            if not (0 <= r < ny and 0 <= c < nx) or occ[r * nx + c]:
+                return t
+            r, c = row + step_r, col
+            if not (0 <= r < ny and 0 <= c < nx) or occ[r * nx + c]:
+                return t
+            col += step_c
+            row += step_r
+            t_max_c += t_delta_c
+            t_max_r += t_delta_r
+            n -= 2
+        elif row == end_row or (col != end_col and t_max_c < t_max_r):
+            t = t_max_c
+            if t > 1.0 + 1e-9:
+                return None
+            col += step_c
+            t_max_c += t_delta_c
+            n -= 1
+        else:
+            t = t_max_r
+            if t > 1.0 + 1e-9:
+                return None
+            row += step_r
+            t_max_r += t_delta_r
+            n -= 1
+        if not (0 <= row < ny and 0 <= col < nx) or occ[row * nx + col]:
             return t
     return None
 

@@ -19,6 +19,7 @@ class OccupancyGrid:
     resolution: float = 0.5
     origin: tuple[float, float] = (0.0, 0.0)
     _digest: list = field(default_factory=list, repr=False, compare=False)
+    _flat: list = field(default_factory=list, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         occ = np.ascontiguousarray(self.occupied, dtype=bool)
@@ -52,6 +53,14 @@ class OccupancyGrid:
             h.update(np.packbits(self.occupied).tobytes())
             self._digest.append(h.hexdigest())
         return self._digest[0]
+
+    @property
+    def flat_occupied(self) -> bytes:
+        """The cells row-major as bytes (1 = occupied): a cell read in a Python loop (line of
+        sight) costs a fraction of a numpy element read."""
+        if not self._flat:
+            self._flat.append(self.occupied.tobytes())
+        return self._flat[0]
 
     def to_cells(self, x: float, y: float) -> tuple[float, float]:
         """Metres to continuous cell coordinates (col, row) = (u, v)."""

@@ -126,3 +126,32 @@ def seen_cells(
     hr, hc = rows[hit_beams, hit_idx[hit_beams]], cols[hit_beams, hit_idx[hit_beams]]
     hin = (hr >= 0) & (hr < ny) & (hc >= 0) & (hc < nx)
     return (rows[free], cols[free]), (hr[hin], hc[hin])
+
+
+class ScanCache:
+    """What a scan from a point sees, kept per point: a scan reads only the cells within its
+    range, so it is reused while those cells are the same, whatever changed elsewhere (a
+    planner that predicts what others saw re-asks after every piece of news)."""
+
+    def __init__(self, n_beams: int, range_max: float, capacity: int = 64) -> None:
+        self.n_beams, self.range_max, self.capacity = n_beams, float(range_max), capacity
+        self._scans: dict[tuple, tuple[np.ndarray, tuple]] = {}
+
+    def seen(self, grid: OccupancyGrid, x: float, y: float):
+        """`seen_cells` of the scan `cast` from (x, y) on grid."""
+        reach = int(np.ceil(self.range_max / grid.resolution)) + 2
+        row, col = grid.cell_of(x, y)
+        ny, nx = grid.shape
+        window = grid.occupied[
+            max(row - reach, 0) : min(row + reach + 1, ny), max(col - reach, 0) : min(col + reach + 1, nx)
+        ]
+        key = (float(x), float(y), grid.shape, grid.resolution, grid.origin)
+        hit = self._scans.get(key)
+        if hit is not None and np.array_equal(hit[0], window):
+            return hit[1]
+        ranges = cast(grid, x, y, self.n_beams, self.range_max)
+        cells = seen_cells(grid, x, y, ranges, self.range_max)
+        if len(self._scans) >= self.capacity:
+            self._scans.pop(next(iter(self._scans)))
+        self._scans[key] = (window.copy(), cells)
+        return cells

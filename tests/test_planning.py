@@ -10,7 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agent.chain import LINE_OF_SIGHT, NO_PATH, NOT_ENOUGH_AGENTS, UNREACHABLE, assign, plan_chain
+from agent.chain import (
+    LINE_OF_SIGHT,
+    NO_PATH,
+    NOT_ENOUGH_AGENTS,
+    UNREACHABLE,
+    assign,
+    chain_feasible,
+    plan_chain,
+)
 from agent.fields import FieldCache, distance_field, value_at
 from agent.paths import plan_path
 from protocol.geometry import distance, line_of_sight, polyline_length
@@ -156,3 +164,59 @@ def test_unused_agents_stay_out_of_the_chain():
     assert plan.ok and len(plan.assignment) == 2
     assert set(plan.paths) == set(plan.assignment)
     assert plan.order == sorted(plan.assignment, key=lambda a: plan.assignment[a])
+
+
+def office_grids(seeds=range(3)):
+    from deploy.inproc import trial_world
+    from deploy.trials import generate
+    from protocol.config import RunConfig
+
+    for seed in seeds:
+        config = RunConfig(seed=seed)
+        scenario = generate(trial_world(config), config)
+        yield scenario, scenario.world.prior
+        yield scenario, scenario.final_truth
+
+
+@pytest.mark.parametrize("within", [0.1, 8.0, 25.0, 60.0])
+def test_a_field_within_a_distance_is_the_whole_field_up_to_it_bit_for_bit(within):
+    rng = np.random.default_rng(int(within))
+    for _, grid in office_grids(range(2)):
+        free = np.argwhere(~grid.occupied)
+        for r, c in free[rng.integers(len(free), size=3)]:
+            src = grid.center_of(int(r), int(c))
+            whole, part = distance_field(grid, src), distance_field(grid, src, within=within)
+            assert np.array_equal(part[whole <= within], whole[whole <= within])
+            finite = np.isfinite(part)
+            assert np.array_equal(part[finite], whole[finite])  # nothing made up beyond
+            assert np.isinf(part[whole > within + 2.0]).all()  # and the march stopped
+
+
+def test_field_cache_answers_within_from_the_whole_field_when_it_has_it():
+    grid = one_wall_grid()
+    cache = FieldCache()
+    whole = cache.field(grid, (15.0, 10.0))
+    assert cache.field(grid, (15.0, 10.0), within=5.0) is whole and cache.computed == 1
+    part = cache.field(grid, (30.0, 10.0), within=5.0)
+    assert np.isinf(part).sum() > np.isinf(cache.field(grid, (30.0, 10.0))).sum() and cache.computed == 3
+
+
+def test_chain_feasible_is_plan_chain_ok():
+    """Agents anywhere on the office maps, in walls and shut rooms too: the cheap answer is
+    Alg. 1's."""
+    rng = np.random.default_rng(5)
+    answers = set()
+    for scenario, grid in office_grids():
+        w = scenario.world
+        cells = np.argwhere(np.ones(grid.shape, dtype=bool))
+        for n in (3, 7, 12):
+            for _ in range(4):
+                picks = cells[rng.integers(len(cells), size=n)]
+                agents = {i: grid.center_of(int(r), int(c)) for i, (r, c) in enumerate(picks)}
+                if rng.random() < 0.5:  # most of the team where it started
+                    agents.update(dict(enumerate(scenario.agents)))
+                ok = plan_chain(grid, agents, w.base, w.goal, 30.0, FieldCache()).ok
+                cache = FieldCache()
+                assert chain_feasible(grid, agents, w.base, w.goal, 30.0, cache) == ok
+                answers.add((ok, cache.computed == 1))  # one field: told without Alg. 1
+    assert {(True, True), (False, False)} <= answers

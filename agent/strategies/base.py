@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from agent.chain import ChainPlan, plan_chain
+from agent.chain import ChainPlan, chain_feasible, plan_chain
 from agent.motion import PathFollower
 from protocol.messages import AgentStatus, GroupPlan
 
@@ -27,6 +27,13 @@ class Strategy:
         grid = self.brain.belief.grid if grid is None else grid
         return plan_chain(
             grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres, prefer, pinned
+        )
+
+    def chain_feasible(self, positions, grid) -> bool:
+        """`chain_plan(positions, grid).ok`, cheaper where it can be (see agent.chain)."""
+        m = self.brain.mission
+        return chain_feasible(
+            grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres
         )
 
     def follow(self, plan: ChainPlan) -> None:

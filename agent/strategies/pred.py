@@ -37,7 +37,7 @@ from agent.trapped import TrappedRoutine
 from protocol.comms import BASE, comm_graph, components, hop_path
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
-from protocol.lidar import cast, seen_cells
+from protocol.lidar import ScanCache
 from protocol.messages import GroupPlan
 
 CONCLUDED = ("infeasible", "trapped")  # flags of agents that know there is no chain for them
@@ -74,6 +74,7 @@ class PredStrategy(Strategy):
         self.leg_grid: OccupancyGrid = brain.belief.grid
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
+        self._scans = ScanCache(brain.mission.team.lidar_beams, brain.mission.team.v_range)
         self._predicted: dict[tuple, ChainPlan] = {}
         self.cycle_fix = brain.mission.cycle_fix
         self.early_intercept = EARLY_INTERCEPT
@@ -81,7 +82,7 @@ class PredStrategy(Strategy):
         self._stalled_since: float | None = None
         self._endorsed: GroupPlan | None = None
         self._optimistic: dict[tuple, OccupancyGrid] = {}  # by grid, and the records behind it
-        self._no_chain: tuple[tuple, ChainPlan] | None = None
+        self._no_chain: tuple[tuple, bool] | None = None  # inputs of the conclusion test, and its answer
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
         self._group: tuple[int, set[int]] = (-1, set())
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
@@ -486,9 +487,7 @@ class PredStrategy(Strategy):
         seen = np.zeros(grid.shape, dtype=bool)
         m = b.mission
         for j in g:
-            x, y = node.position(j)
-            ranges = cast(grid, x, y, m.team.lidar_beams, m.team.v_range)
-            (fr, fc), (hr, hc) = seen_cells(grid, x, y, ranges, m.team.v_range)
+            (fr, fc), (hr, hc) = self._scans.seen(grid, *node.position(j))
             seen[fr, fc] = True
             seen[hr, hc] = True
         occ = m.prior.occupied.copy()
@@ -514,8 +513,12 @@ class PredStrategy(Strategy):
             return (end[0], end[1], nb)
         if not self.early_intercept:
             return (end[0], end[1], nb)
-        mine = b.cache.field(grid, node.position(a))
         t_nb, length = node.poses[nb][2], polyline_length(path)
+        # a point farther from me than this cannot be reached in time, wherever it is on the path
+        farthest = v * (t_nb - b.t) + length
+        if farthest < 0:
+            return (end[0], end[1], nb)
+        mine = b.cache.field(grid, node.position(a), within=farthest)
         steps = max(1, int(math.ceil(length)))
         for i in range(steps + 1):
             s = length * i / steps
@@ -570,23 +573,26 @@ class PredStrategy(Strategy):
         last known, even on the optimistic belief. Unseen cells can only be worse than the
         optimistic belief shows them, so no news can bring a chain back (DESIGN section 5:
         a trial's `solvable` is Alg. 1 on the truth)."""
-        b = self.brain
-        m, node = b.mission, b.node
-        grid = self.optimistic(b.belief.grid)
-        # an agent found silent since its last news has lost its radio: it is not counted on
-        positions = {a: node.position(a) for a in range(m.n_agents) if not node.is_silent(a)}
+        grid, positions = self.conclusion_inputs()
         key = (grid.digest, tuple(sorted(positions.items())))
         if self._no_chain is None or self._no_chain[0] != key:
-            self._no_chain = (key, self.chain_plan(positions, grid))
-        return not self._no_chain[1].ok
+            self._no_chain = (key, self.chain_feasible(positions, grid))
+        return not self._no_chain[1]
+
+    def conclusion_inputs(self) -> tuple[OccupancyGrid, dict]:
+        b = self.brain
+        node = b.node
+        # an agent found silent since its last news has lost its radio: it is not counted on
+        positions = {a: node.position(a) for a in range(b.mission.n_agents) if not node.is_silent(a)}
+        return self.optimistic(b.belief.grid), positions
 
     def whole_team_plan(self, group: set[int]) -> GroupPlan:
         """The chain of the conclusion test (everyone where last known, optimistic belief),
         for when the agents we count cannot form one: it exists, or we would have concluded,
         so my group goes to its goals in it, and looks at what it has not seen on the way."""
         b = self.brain
-        self.no_chain()
-        plan = self._no_chain[1]
+        grid, positions = self.conclusion_inputs()
+        plan = self.chain_plan(positions, grid)
         if not plan.ok:
             return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=False, reason=plan.reason)
         node = b.node
