@@ -56,6 +56,7 @@ class Belief:
         # version vector: observer -> newest record time seen from it (held or superseded)
         self.held: dict[int, float] = {}
         self._by_observer: dict[int, list[tuple[float, Cell]]] = {}
+        self._quiet: tuple | None = None  # the last scan that told nothing new (see observe)
 
     @property
     def grid(self) -> OccupancyGrid:
@@ -119,8 +120,18 @@ class Belief:
         """Turn a scan into records for the cells that differ from the current belief.
 
         A beam whose range on the believed map equals the measured one saw nothing new, so
-        only the beams that disagree are examined cell by cell.
+        only the beams that disagree are examined cell by cell. A robot standing still sees
+        the same scan tick after tick: one that told nothing new once tells nothing again
+        while the records held are the same (they decide the map and the cells watched).
         """
+        quiet = (x, y, range_max, np.asarray(ranges, dtype=np.float32).tobytes(), self.digest)
+        if quiet == self._quiet:
+            return []
+        out = self._observe(x, y, ranges, range_max, t, me)
+        self._quiet = quiet if not out and self.digest == quiet[-1] else None
+        return out
+
+    def _observe(self, x: float, y: float, ranges: np.ndarray, range_max: float, t: float, me: int):
         expected = cast(self.grid, x, y, len(ranges), range_max)
         differ = expected != np.asarray(ranges, dtype=np.float32)
         if not differ.any():

@@ -86,6 +86,20 @@ def test_observe_records_exactly_the_cells_that_differ():
     assert b.observe(10.0, 10.0, ranges, 30.0, t=1.2, me=0) == []  # nothing new the second time
 
 
+def test_a_still_robot_s_scan_is_examined_again_after_news_that_changed_the_map():
+    occ = np.zeros((60, 60), dtype=bool)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    prior = OccupancyGrid(occ, 0.5)
+    b = Belief(prior)
+    ranges = cast(prior, 10.0, 10.0, 720, 30.0)
+    assert b.observe(10.0, 10.0, ranges, 30.0, t=1.0, me=0) == []
+    assert b.observe(10.0, 10.0, ranges, 30.0, t=1.2, me=0) == []  # the same scan: nothing new
+    # a teammate's older news says a cell in plain sight is blocked: the scan now tells otherwise
+    assert b.merge([(20, 25, True, 0.5, 3)])
+    again = b.observe(10.0, 10.0, ranges, 30.0, t=1.4, me=0)
+    assert (20, 25, False, 1.4, 0) in again and not b.grid.occupied[20, 25]
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1))
 def test_observe_examines_only_disagreeing_beams_yet_finds_every_difference(seed):
