@@ -16,7 +16,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 
-from agent.fields import FieldCache, value_at
+from agent.fields import FieldCache, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
@@ -197,6 +197,13 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache):
     return out
 
 
+def chain_goals(grid, base, goal, c_range, n_agents, vias=(), cache: FieldCache | None = None):
+    """Alg. 1's chain path and relay goals for a team of n_agents (or the reason there are
+    none): what the map and the range alone decide."""
+    cache = cache or FieldCache()
+    return _chain_goals(grid, base, goal, c_range, n_agents, vias, cache.field(grid, goal), cache)
+
+
 def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache):
     base_field = cache.field(grid, base)
     through = []
@@ -246,7 +253,7 @@ def plan_chain(
         return ChainPlan(False, goals, chain_path=chain)
     ids = sorted(agents)
     fields = [goal_field if gj == goal else cache.field(g, gj) for gj in goals]
-    cost = np.array([[value_at(f, g, agents[a]) for f in fields] for a in ids])
+    cost = values_at(fields, g, [agents[a] for a in ids])
     weighed = np.where(
         np.isfinite(cost), cost + TIE_BREAK * np.square(np.where(np.isfinite(cost), cost, 0)), cost
     )

@@ -73,6 +73,17 @@ def value_at(field: np.ndarray, grid: OccupancyGrid, point: tuple[float, float])
     return float(field[row, col])
 
 
+def values_at(fields, grid: OccupancyGrid, points) -> np.ndarray:
+    """(points x fields) array of `value_at`: one matrix of costs, read in one go."""
+    rows, cols = grid.cells_of(np.asarray(points, dtype=float).reshape(-1, 2))
+    ny, nx = grid.shape
+    inside = (rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)
+    out = np.full((len(rows), len(fields)), np.inf)
+    for j, f in enumerate(fields):
+        out[inside, j] = f[rows[inside], cols[inside]]
+    return out
+
+
 class FieldCache:
     """Fields by (map digest, source point): a belief that did not change costs no FMM."""
 

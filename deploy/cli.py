@@ -397,6 +397,30 @@ def cmd_bench_perf(args) -> int:
     return 0
 
 
+def cmd_bench_scale(args) -> int:
+    from deploy.scale import MAPS, bench_scale, table_text
+    from world_sim.maps import BUILTIN_MAPS
+
+    for m in args.maps:
+        if m not in BUILTIN_MAPS:
+            raise UserError(
+                f"--maps {m}: not a built-in map ({', '.join(BUILTIN_MAPS)}); "
+                f"the study uses {', '.join(MAPS)}"
+            )
+    if any(n < 2 for n in args.agents):
+        raise UserError(f"--agents {' '.join(map(str, args.agents))}: a chain needs at least 2 agents")
+    if args.time_limit <= 0:
+        raise UserError(f"--time-limit {args.time_limit}: give a positive number of seconds")
+    out = Path(args.out)
+    rows = bench_scale(
+        out, args.maps, args.agents, args.seed, args.time_limit, distributed=not args.no_distributed,
+        say=lambda msg: print(f"relink bench scale: {msg}", file=sys.stderr, flush=True),
+    )  # fmt: skip
+    print(table_text(rows))
+    print(f"wrote {out}/scale.csv, scale.png", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="relink", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -537,6 +561,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--time-limit", type=float, default=600.0, help="simulated seconds per trial (600)")
     b.add_argument("--no-distributed", action="store_true", help="skip the distributed run (about a minute)")
     b.set_defaults(func=cmd_bench_perf)
+    b = bsub.add_parser("scale", help="cost against team size (7-50) and map size (200-800 cells a side)")
+    b.add_argument("--out", required=True, metavar="DIR", help="scale.csv and scale.png go here")
+    b.add_argument("--maps", nargs="+", default=["office", "office-2x2", "office-4x4"], help="built-in maps")
+    b.add_argument("--agents", type=int, nargs="+", default=[7, 15, 30, 50], help="team sizes")
+    b.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
+    b.add_argument("--time-limit", type=float, default=10.0, help="simulated seconds per run (default 10)")
+    b.add_argument("--no-distributed", action="store_true", help="in process only")
+    b.set_defaults(func=cmd_bench_scale)
     return parser
 
 

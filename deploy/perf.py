@@ -258,7 +258,7 @@ def _role(cmd: list[bytes]) -> str:
     return "other"
 
 
-def distributed(seed: int = PERF_SEED, strategy: str = "pred", time_limit: float = 600.0) -> dict:
+def distributed(config: RunConfig, startup_s: float = 90.0, deadline_s: float = 10.0) -> dict:
     """One launched run, watched: ticks/s from tick 0 to the end (start-up not counted); radio
     latency per tick, from the Tick reaching this listener to the last RxBatch of that tick
     reaching it, and the radio's own processing time as it reports it; bytes on the bus per
@@ -272,10 +272,9 @@ def distributed(seed: int = PERF_SEED, strategy: str = "pred", time_limit: float
     from protocol.session import free_loopback_endpoint
 
     ep = free_loopback_endpoint()
-    config = RunConfig(seed=seed, strategy=strategy, time_limit=time_limit)
     n = config.team.n_agents
     secrets = write_secrets(Path(tempfile.mkdtemp(prefix="relink-perf-")) / "secrets", "default", n)
-    options = LaunchOptions(listen=ep, secrets=secrets)
+    options = LaunchOptions(listen=ep, secrets=secrets, startup_s=startup_s, deadline_s=deadline_s)
     out: dict = {}
     runner = threading.Thread(target=lambda: out.update(result=launch(config, options)))
     runner.start()
@@ -320,10 +319,11 @@ def distributed(seed: int = PERF_SEED, strategy: str = "pred", time_limit: float
     for name, kb in peaks.items():
         by_role[name.split(":")[0]].append(kb)
     return {
-        "seed": seed,
-        "strategy": strategy,
+        "seed": config.seed,
+        "strategy": config.strategy,
         "agents": n,
         "status": out["result"].status if "result" in out else "?",
+        "result": out["result"].model_dump(mode="json") if "result" in out else None,
         "ticks": ticks,
         "ticks_per_s": (ticks - 1) / (end - tick_at[0]) if ticks > 1 else 0.0,
         "delivery": stats_ms(lat),
@@ -354,7 +354,7 @@ def perf(repeats: int = 30, seeds: tuple[int, ...] = (PERF_SEED,), time_limit: f
     out["inprocess"] = inprocess(seeds, time_limit)
     if distributed_run:
         say("a distributed run (router, world, radio, base, agents as processes)")
-        out["distributed"] = distributed(seeds[0], "pred", time_limit)
+        out["distributed"] = distributed(RunConfig(seed=seeds[0], strategy="pred", time_limit=time_limit))
     return out
 
 

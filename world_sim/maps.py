@@ -18,14 +18,60 @@ from world_sim.mapserver import load_map_server
 from world_sim.worldfile import WorldFileError, check_world, parse_world, read_text
 from world_sim.worldmap import WorldMap
 
-BUILTIN_MAPS: tuple[str, ...] = ("office",)
+# k x k offices side by side (a building's wings): the maps of a scaling study
+TILED: dict[str, int] = {"office-2x2": 2, "office-4x4": 4}
+BUILTIN_MAPS: tuple[str, ...] = ("office", *TILED)
+TILE = 100.0  # m: the office's side
+# openings (x, y, w, h) through the double wall between two offices side by side, where a
+# corridor meets it: the south and north corridors across, the west and east ones up
+_EAST_OPENINGS = ((TILE - 1, 21.0, 2.0, 4.0), (TILE - 1, 71.0, 2.0, 4.0))
+_NORTH_OPENINGS = ((21.0, TILE - 1, 4.0, 2.0), (76.0, TILE - 1, 4.0, 2.0))
 
 
 def builtin_text(name: str) -> str:
     """The world-file text of a built-in map."""
     if name not in BUILTIN_MAPS:
         raise WorldFileError(f"unknown map {name!r}: built-in maps are {', '.join(BUILTIN_MAPS)}")
+    if name in TILED:
+        return tiled_office_text(TILED[name])
     return (resources.files("world_sim") / "maps" / f"{name}.yaml").read_text(encoding="utf-8")
+
+
+def tiled_office_text(k: int) -> str:
+    """World-file text of k x k offices: every wall and door of the office repeated, the
+    corridors of neighbouring offices joined by open doorways through their walls (so they
+    can close too), the base in the first office and the goal in the last."""
+    office = yaml.safe_load(builtin_text("office"))
+    walls, doors = [], []
+    for i in range(k):
+        for j in range(k):
+            dx, dy = i * TILE, j * TILE
+            walls += [[x + dx, y + dy, w, h] for x, y, w, h in office["walls"]]
+            for d in office["doors"]:
+                x, y, w, h = d["rect"]
+                doors.append(
+                    {"name": f"{d['name']}_{i}{j}", "rect": [x + dx, y + dy, w, h], "open": d["open"]}
+                )
+            joins = [("e", o) for o in _EAST_OPENINGS if i + 1 < k] + [
+                ("n", o) for o in _NORTH_OPENINGS if j + 1 < k
+            ]
+            for n, (side, (x, y, w, h)) in enumerate(joins):
+                doors.append({"name": f"join_{side}{n}_{i}{j}", "rect": [x + dx, y + dy, w, h], "open": True})
+    far = (k - 1) * TILE
+    spec = {
+        "name": f"office-{k}x{k}",
+        "size": [k * TILE, k * TILE],
+        "resolution": office["resolution"],
+        "origin": [0, 0],
+        "base": office["base"],
+        "goal": [office["goal"][0] + far, office["goal"][1] + far],
+        "walls": walls,
+        "doors": doors,
+    }
+    return (
+        f"# relink generated map: {k} x {k} copies of the office floor, corridors joined\n"
+        + yaml.safe_dump(spec, default_flow_style=None, sort_keys=False)
+    )
 
 
 @cache

@@ -74,7 +74,8 @@ class PredStrategy(Strategy):
         self.leg_grid: OccupancyGrid = brain.belief.grid
         self.trapped = TrappedRoutine(brain)
         self._info_cache: dict[tuple, OccupancyGrid] = {}
-        self._scans = ScanCache(brain.mission.team.lidar_beams, brain.mission.team.v_range)
+        team = brain.mission.team
+        self._scans = ScanCache(team.lidar_beams, team.v_range, capacity=max(64, 4 * brain.mission.n_agents))
         self._predicted: dict[tuple, ChainPlan] = {}
         self.cycle_fix = brain.mission.cycle_fix
         self.early_intercept = EARLY_INTERCEPT
