@@ -74,6 +74,7 @@ def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: i
     the path's end) or a failure reason.
     """
     samples, arc = _densify(path, grid.resolution / 2.0)
+    pos = np.asarray(samples)
     cur, cur_s = samples[0], 0.0
     goals: list[Point] = []
     end = samples[-1]
@@ -81,7 +82,7 @@ def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: i
         if distance(cur, end) <= c_range and line_of_sight(grid, cur, end):
             goals.append(end)
             return goals
-        nxt = _farthest_visible(grid, samples, arc, cur, cur_s, c_range)
+        nxt = _farthest_visible(grid, samples, pos, arc, cur, cur_s, c_range)
         if nxt is None:
             return LINE_OF_SIGHT
         cur, cur_s = nxt
@@ -126,11 +127,11 @@ def _circle_exit(a: Point, b: Point, centre: Point, r: float) -> Point | None:
     return None
 
 
-def _farthest_visible(grid, samples, arc, cur, cur_s, c_range):
+def _farthest_visible(grid, samples, pos, arc, cur, cur_s, c_range):
     """The farthest point ahead on the path in range and in sight of `cur`, scanning the
     stretch before the path first leaves the range disc; None when not even the next
-    sample qualifies. Galloping keeps it to O(log n) line-of-sight checks."""
-    pos = np.asarray(samples)
+    sample qualifies (`pos`: the samples as an array). Galloping keeps it to O(log n)
+    line-of-sight checks."""
     start = int(np.searchsorted(arc, cur_s + 1e-9, side="left"))
     if start >= len(samples):
         return None

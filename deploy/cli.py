@@ -409,7 +409,7 @@ def cmd_bench_scale(args) -> int:
             )
     if any(n < 2 for n in args.agents):
         raise UserError(f"--agents {' '.join(map(str, args.agents))}: a chain needs at least 2 agents")
-    if args.time_limit <= 0:
+    if args.time_limit is not None and args.time_limit <= 0:
         raise UserError(f"--time-limit {args.time_limit}: give a positive number of seconds")
     out = Path(args.out)
     rows = bench_scale(
@@ -566,8 +566,17 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--maps", nargs="+", default=["office", "office-2x2", "office-4x4"], help="built-in maps")
     b.add_argument("--agents", type=int, nargs="+", default=[7, 15, 30, 50], help="team sizes")
     b.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
-    b.add_argument("--time-limit", type=float, default=10.0, help="simulated seconds per run (default 10)")
-    b.add_argument("--no-distributed", action="store_true", help="in process only")
+    b.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="simulated seconds per run (default: 10, 2 for big teams, 0.6 on 800 x 800)",
+    )
+    b.add_argument(
+        "--no-distributed",
+        action="store_true",
+        help="in process only (default: distributed too, to 400 x 400)",
+    )
     b.set_defaults(func=cmd_bench_scale)
     return parser
 

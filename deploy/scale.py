@@ -5,7 +5,7 @@ by side (400 x 400 and 800 x 800 cells, `world_sim.maps.TILED`). The communicati
 is the shortest, in half-metre steps, at which Alg. 1 on the prior map needs at most n - 1 relays, so
 a chain needs the team (as the paper's 7 agents and 30 m need about 6); a pair where no range does
 (a 4 x 4 office has two dozen corners on its shortest route) is reported and skipped. Each pair runs
-the first `time_limit` simulated seconds of one Pred trial in process and, unless told not to, as a
+the first seconds of one Pred trial (`window_s`) in process and, on maps up to 400 x 400 cells, as a
 distributed run; cost is wall seconds per tick. Plus, per pair, one distance field and one cold
 Alg. 1 plan of the team at its start.
 """
@@ -53,6 +53,14 @@ def range_for(map_name: str, agents: int) -> tuple[float, int] | None:
         if not isinstance(goals, str) and len(goals) <= agents - 1:
             return float(c), len(goals)
     return None
+
+
+def window_s(cells: int, agents: int) -> float:
+    """Simulated seconds a pair runs for: the first 10 s of a trial (every group sees the
+    changes and plans: the dearest part), shortened where a tick costs seconds of planning."""
+    if cells > 400 * 400:
+        return 0.6  # three ticks: at 800 x 800 one tick of 30 agents plans for minutes
+    return 10.0 if agents * cells <= 15 * 400 * 400 else 2.0
 
 
 def config_for(map_name: str, agents: int, c_range: float, seed: int, time_limit: float) -> RunConfig:
@@ -120,10 +128,13 @@ def bench_scale(
     maps: Sequence[str] = MAPS,
     teams: Sequence[int] = TEAMS,
     seed: int = 0,
-    time_limit: float = 10.0,
+    time_limit: float | None = None,
     distributed: bool = True,
+    distributed_cells: int = 400 * 400,
     say: Callable[[str], None] = lambda _msg: None,
 ) -> list[dict]:
+    from world_sim.maps import load_map
+
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     for map_name in maps:
@@ -137,8 +148,10 @@ def bench_scale(
                 continue
             c_range, relays = found
             say(f"{map_name}, {agents} agents, c_range {c_range:g} m ({relays} relays)")
-            config = config_for(map_name, agents, c_range, seed, time_limit)
-            for row in measure(config, distributed):
+            cells = int(np.prod(load_map(map_name).walls.shape))
+            window = time_limit if time_limit is not None else window_s(cells, agents)
+            config = config_for(map_name, agents, c_range, seed, window)
+            for row in measure(config, distributed and cells <= distributed_cells):
                 rows.append({**row, "relays": relays})
                 say(f"  {row['mode']}: {row['ticks_per_s']:.2f} ticks/s ({row['status']})")
             write_csv(rows, out / "scale.csv")
