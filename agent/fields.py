@@ -87,8 +87,11 @@ def values_at(fields, grid: OccupancyGrid, points) -> np.ndarray:
 class FieldCache:
     """Fields by (map digest, source point): a belief that did not change costs no FMM."""
 
-    def __init__(self, capacity: int = 128) -> None:
+    def __init__(self, capacity: int = 128, max_bytes: int = 256 * 2**20) -> None:
+        """At most `capacity` fields and `max_bytes` of them (a field of an 800 x 800 map is
+        5 MB): evicting one only costs its recomputation."""
         self.capacity = capacity
+        self.max_bytes = max_bytes
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self.computed = 0
         self.extra: dict[tuple, object] = {}  # other per-map results planners keep beside the fields
@@ -109,6 +112,6 @@ class FieldCache:
         f.setflags(write=False)
         self.computed += 1
         self._fields[keys[-1]] = f
-        if len(self._fields) > self.capacity:
+        while len(self._fields) > max(1, min(self.capacity, self.max_bytes // f.nbytes)):
             self._fields.popitem(last=False)
         return f

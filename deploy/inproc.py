@@ -63,8 +63,7 @@ def run_trial(
     mission = mission_of(scenario, config)
     # one field cache for the team: the agents of a group plan on one belief, so they would
     # compute the same fields (results are the same: a field is a function of map and source)
-    cells = scenario.world.prior.occupied.size
-    fields = FieldCache(capacity=max(64, min(SHARED_FIELDS * mission.n_agents, SHARED_BYTES // (8 * cells))))
+    fields = FieldCache(capacity=SHARED_FIELDS * mission.n_agents, max_bytes=SHARED_BYTES)
     brains = {i: Brain(i, mission, fields) for i in range(mission.n_agents)}
     base = BaseStation(mission)
     air = config.radio

@@ -137,20 +137,21 @@ class ScanCache:
         self.n_beams, self.range_max, self.capacity = n_beams, float(range_max), capacity
         self._scans: dict[tuple, tuple[np.ndarray, tuple]] = {}
 
-    def seen(self, grid: OccupancyGrid, x: float, y: float):
-        """`seen_cells` of the scan `cast` from (x, y) on grid."""
+    def seen(self, grid: OccupancyGrid, x: float, y: float) -> np.ndarray:
+        """The cells the scan `cast` from (x, y) on grid sees, free or occupied, as sorted
+        flat (row-major) indices: the union of `seen_cells`, kept small."""
         reach = int(np.ceil(self.range_max / grid.resolution)) + 2
         row, col = grid.cell_of(x, y)
         ny, nx = grid.shape
-        window = grid.occupied[
-            max(row - reach, 0) : min(row + reach + 1, ny), max(col - reach, 0) : min(col + reach + 1, nx)
-        ]
+        rows = slice(max(row - reach, 0), min(row + reach + 1, ny))
+        window = grid.occupied[rows, max(col - reach, 0) : min(col + reach + 1, nx)]
         key = (float(x), float(y), grid.shape, grid.resolution, grid.origin)
         hit = self._scans.get(key)
         if hit is not None and np.array_equal(hit[0], window):
             return hit[1]
         ranges = cast(grid, x, y, self.n_beams, self.range_max)
-        cells = seen_cells(grid, x, y, ranges, self.range_max)
+        (fr, fc), (hr, hc) = seen_cells(grid, x, y, ranges, self.range_max)
+        cells = np.unique(np.concatenate([fr * nx + fc, hr * nx + hc])).astype(np.int32)
         if len(self._scans) >= self.capacity:
             self._scans.pop(next(iter(self._scans)))
         self._scans[key] = (window.copy(), cells)

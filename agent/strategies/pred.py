@@ -488,9 +488,7 @@ class PredStrategy(Strategy):
         seen = np.zeros(grid.shape, dtype=bool)
         m = b.mission
         for j in g:
-            (fr, fc), (hr, hc) = self._scans.seen(grid, *node.position(j))
-            seen[fr, fc] = True
-            seen[hr, hc] = True
+            seen.flat[self._scans.seen(grid, *node.position(j))] = True
         occ = m.prior.occupied.copy()
         stamps = {}
         for (r, c), st in b.belief.stamps.items():
