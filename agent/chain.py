@@ -240,7 +240,8 @@ def plan_chain(
     The chain path is the shortest path from the base to the goal. Where it needs more
     relays than there are agents, a longer path with fewer turns may not: the paths through
     each of `vias` (door centres, say) are tried in order of length, and the first the team
-    can cover is the chain path. This extends the paper's Alg. 1, which gives up there.
+    can cover is the chain path; so too where some agents cannot reach the goal at all and
+    the others are too few. This extends the paper's Alg. 1, which gives up there.
     `prefer` (agent -> the goal it heads for now) makes the assignment keep those goals
     unless another saves more than STICKY metres. `pinned` (agent -> a goal it is taken to
     go to whatever this plan says: another group's, by prediction) keeps an agent on that
@@ -250,6 +251,12 @@ def plan_chain(
     g = grid
     goal_field = cache.field(g, goal)
     chain, goals = _chain_goals(g, base, goal, c_range, len(agents), vias, goal_field, cache)
+    if not isinstance(goals, str) and vias:
+        # agents that cannot reach the goal (shut in) count for no relay: a chain path that
+        # needs more relays than the others are is looked for through the vias, as above
+        able = int(np.isfinite(values_at([goal_field], g, list(agents.values()))).sum())
+        if len(goals) > able:
+            chain, goals = _chain_goals(g, base, goal, c_range, able, vias, goal_field, cache)
     if isinstance(goals, str):
         return ChainPlan(False, goals, chain_path=chain)
     ids = sorted(agents)

@@ -161,6 +161,14 @@ def test_a_solvable_scene_is_never_concluded_infeasible_on_the_way():
     assert r.status == "success"
 
 
+def test_a_teammate_shut_in_does_not_make_pred_conclude_infeasible():
+    """Office seed 57: an obstacle shuts agent 6 in; the shortest chain on what the team first
+    believes needs all 7 agents, so Alg. 1 failed and every agent concluded `infeasible` at
+    once, though Full forms a chain of 6 (through a door, a longer way with fewer turns)."""
+    r = run_trial(RunConfig(seed=57, strategy="pred"))
+    assert r.solvable and r.status == "success"
+
+
 def corridor_grid() -> OccupancyGrid:
     occ = boxed(12, 240)  # 120 m x 6 m, open from end to end
     return OccupancyGrid(occ, 0.5)
