@@ -87,6 +87,7 @@ class PredStrategy(Strategy):
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
         self._group: tuple[int, set[int]] = (-1, set())
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
+        self._handshaken: Leg | None = None  # the interception leg whose handshake is over
         self.groups_seen = 1  # groups my information showed at the last planning step
 
     # -- the group ----------------------------------------------------------------------
@@ -185,14 +186,19 @@ class PredStrategy(Strategy):
         part every few ticks, each time without the news, for as long as the trial lasts."""
         b = self.brain
         target, until = self._handshake
-        if target < 0 and self.legs and self.legs[0][2] >= 0 and self.legs[0][2] in group:
-            target, until = self.legs[0][2], b.t + HANDSHAKE
+        leg = self.legs[0] if self.legs else None
+        if target < 0 and leg is not None and leg[2] >= 0 and leg[2] in group and leg != self._handshaken:
+            target, until = leg[2], b.t + HANDSHAKE
         if target < 0 or target not in group or b.t > until or self.exchanged(target):
+            if target >= 0:
+                self._handshaken = leg  # one handshake per interception: no endless retries
             self._handshake = (-1, 0.0)
             return None
         self._handshake = (target, until)
         there = b.node.position(target)
-        return b.pose if distance(b.pose, there) < HANDSHAKE_GAP else there
+        near = distance(b.pose, there) < HANDSHAKE_GAP
+        # toward it only in a straight line it can take: through a wall it would stand still
+        return b.pose if near or not line_of_sight(b.belief.grid, b.pose, there) else there
 
     def exchanged(self, target: int) -> bool:
         """The target holds my records and I hold the ones it says it holds."""
