@@ -169,6 +169,8 @@ def write_csv(rows: list[dict], path: Path) -> None:
 
 def read_csv(path: Path) -> list[dict]:
     def num(v: str):
+        if v in ("True", "False"):
+            return v == "True"
         return None if v == "" else float(v)
 
     with path.open() as f:
@@ -188,23 +190,29 @@ def figure(rows: list[dict], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     style = {"inprocess": "-o", "distributed": "--s"}
-    for mode, fmt in style.items():
-        for m in sorted({r["map"] for r in rows}):
-            pts = sorted((r["agents"], r["s_per_tick"]) for r in rows if r["map"] == m and r["mode"] == mode)
-            pts = [p for p in pts if p[1]]
-            if pts:
-                axes[0].plot(*zip(*pts, strict=True), fmt, label=f"{m}, {mode}")
-        for n in sorted({r["agents"] for r in rows}):
-            pts = sorted(
-                (r["cells"], r["s_per_tick"]) for r in rows if r["agents"] == n and r["mode"] == mode
-            )
-            pts = [p for p in pts if p[1]]
-            if pts:
-                axes[1].plot(*zip(*pts, strict=True), fmt, label=f"{int(n)} agents, {mode}")
-    for m in sorted({r["map"] for r in rows}):
-        pts = sorted({(r["agents"], r["alg1_cold_ms"]) for r in rows if r["map"] == m})
+    maps, teams = sorted({r["map"] for r in rows}), sorted({r["agents"] for r in rows})
+    colour = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+    def line(ax, pts, fmt, i, label):
+        pts = [p for p in sorted(pts) if p[1]]
         if pts:
-            axes[2].plot(*zip(*pts, strict=True), "-o", label=m)
+            ax.plot(*zip(*pts, strict=True), fmt, color=colour[i % len(colour)], label=label)
+
+    for mode, fmt in style.items():
+        mine = [r for r in rows if r["mode"] == mode]
+        for i, m in enumerate(maps):
+            line(
+                axes[0],
+                [(r["agents"], r["s_per_tick"]) for r in mine if r["map"] == m],
+                fmt,
+                i,
+                f"{m}, {mode}",
+            )
+        for i, n in enumerate(teams):
+            pts = [(r["cells"], r["s_per_tick"]) for r in mine if r["agents"] == n]
+            line(axes[1], pts, fmt, i, f"{int(n)} agents, {mode}")
+    for i, m in enumerate(maps):
+        line(axes[2], {(r["agents"], r["alg1_cold_ms"]) for r in rows if r["map"] == m}, "-o", i, m)
     titles = ("cost per tick against team size", "cost per tick against map size", "one cold Alg. 1 plan")
     xlabels = ("agents", "map cells", "agents")
     ylabels = ("wall s per tick", "wall s per tick", "ms")
