@@ -15,19 +15,13 @@ import numpy as np
 from protocol.grid import OccupancyGrid
 
 
-def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]):
-    """Yield (t, row, col) for every cell the segment a->b touches, in order.
-
-    t in [0, 1] is where the segment enters the cell (0 for the first). When the
-    segment passes exactly through a grid corner, both side cells are yielded too.
-    """
+def _start(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]) -> tuple:
+    """The walk's start: first and last cell, steps, and where it first crosses a column and a
+    row line (as fractions of a->b) and how far apart those crossings are."""
     u0, v0 = grid.to_cells(*a)
     u1, v1 = grid.to_cells(*b)
     du, dv = u1 - u0, v1 - v0
     col, row = math.floor(u0), math.floor(v0)
-    end_col, end_row = math.floor(u1), math.floor(v1)
-    step_c = 1 if du > 0 else -1
-    step_r = 1 if dv > 0 else -1
     inf = math.inf
     if du != 0.0:
         next_u = col + 1 if du > 0 else col
@@ -39,6 +33,18 @@ def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, floa
         t_max_r, t_delta_r = (next_v - v0) / dv, abs(1.0 / dv)
     else:
         t_max_r, t_delta_r = inf, inf
+    step_c = 1 if du > 0 else -1
+    step_r = 1 if dv > 0 else -1
+    return row, col, math.floor(v1), math.floor(u1), step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c
+
+
+def supercover(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]):
+    """Yield (t, row, col) for every cell the segment a->b touches, in order.
+
+    t in [0, 1] is where the segment enters the cell (0 for the first). When the
+    segment passes exactly through a grid corner, both side cells are yielded too.
+    """
+    row, col, end_row, end_col, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start(grid, a, b)
     yield 0.0, row, col
     n = abs(end_col - col) + abs(end_row - row)
     while n > 0:
@@ -83,26 +89,9 @@ def first_blocked(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, f
     hundred thousand times a trial (relay placement, path shortcuts, who hears whom)."""
     occ = grid.flat_occupied
     ny, nx = grid.shape
-    u0, v0 = grid.to_cells(*a)
-    u1, v1 = grid.to_cells(*b)
-    du, dv = u1 - u0, v1 - v0
-    col, row = math.floor(u0), math.floor(v0)
-    end_col, end_row = math.floor(u1), math.floor(v1)
+    row, col, end_row, end_col, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start(grid, a, b)
     if not (0 <= row < ny and 0 <= col < nx) or occ[row * nx + col]:
         return 0.0
-    step_c = 1 if du > 0 else -1
-    step_r = 1 if dv > 0 else -1
-    inf = math.inf
-    if du != 0.0:
-        next_u = col + 1 if du > 0 else col
-        t_max_c, t_delta_c = (next_u - u0) / du, abs(1.0 / du)
-    else:
-        t_max_c, t_delta_c = inf, inf
-    if dv != 0.0:
-        next_v = row + 1 if dv > 0 else row
-        t_max_r, t_delta_r = (next_v - v0) / dv, abs(1.0 / dv)
-    else:
-        t_max_r, t_delta_r = inf, inf
     n = abs(end_col - col) + abs(end_row - row)
     while n > 0:
         if abs(t_max_c - t_max_r) < 1e-9 and col != end_col and row != end_row:
