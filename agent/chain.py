@@ -300,7 +300,7 @@ def chain_feasible(
     source, so with every agent in the region of every goal every cost is finite, and the
     assignment exists as soon as there are agents enough. Otherwise Alg. 1 decides."""
     cache = cache or FieldCache()
-    chain, goals = _chain_goals(grid, base, goal, c_range, len(agents), vias, cache.field(grid, goal), cache)
+    _, goals = chain_goals(grid, base, goal, c_range, len(agents), vias, cache)
     if isinstance(goals, str):
         return False
     if len(agents) >= len(goals):

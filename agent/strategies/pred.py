@@ -576,8 +576,10 @@ class PredStrategy(Strategy):
     def no_chain(self) -> bool:
         """The conclusion: Alg. 1 finds no chain for the whole team, every agent where it was
         last known, even on the optimistic belief. Unseen cells can only be worse than the
-        optimistic belief shows them, so no news can bring a chain back (DESIGN section 5:
-        a trial's `solvable` is Alg. 1 on the truth)."""
+        optimistic belief shows them, so news is taken to bring no chain back (DESIGN section
+        5: a trial's `solvable` is Alg. 1 on the truth). Not a proof: Alg. 1 is not monotone
+        in the map (a more open map may give a shortest route with more corners); the door
+        routes tried where the team is too few cover the case seen (seed 57)."""
         grid, positions = self.conclusion_inputs()
         key = (grid.digest, tuple(sorted(positions.items())))
         if self._no_chain is None or self._no_chain[0] != key:
