@@ -157,6 +157,7 @@ class PredStrategy(Strategy):
             heard = b.node.plans.get(leader)
             if heard is not None and b.me in heard.routes and b.k - heard.k <= 2 * REPLAN_EVERY:
                 plan = heard
+                self.superseded(heard)
         if plan is None:
             plan = self.team_plan()
             if plan is not None and leader == b.me and plan.leader != b.me:
@@ -254,6 +255,17 @@ class PredStrategy(Strategy):
         elif b.t - self._stalled_since > STALL:
             self.abandoned.add(plan_id(plan))
             self._stalled_since = None
+
+    def superseded(self, led: GroupPlan) -> None:
+        """My leader plans otherwise than the whole-team plans told before its plan: it gave
+        them up (see watch_for_stall), and so do I. A member that kept one would take it up
+        again as soon as it is alone, go where it sends it, out of its group, and back."""
+        n = self.brain.mission.n_agents
+        if len(led.routes) >= n:
+            return
+        for p in self.brain.node.plans.values():
+            if len(p.routes) >= n and p.k <= led.k:
+                self.abandoned.add(plan_id(p))
 
     def team_plan(self) -> GroupPlan | None:
         """A plan made with the whole team together holds while nothing new is known: a link
