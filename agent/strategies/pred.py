@@ -28,7 +28,7 @@ from collections import deque
 
 import numpy as np
 
-from agent.chain import ChainPlan
+from agent.chain import ChainPlan, LazyPaths
 from agent.fields import value_at
 from agent.motion import PathFollower
 from agent.paths import plan_path, point_at
@@ -61,6 +61,7 @@ def plan_id(plan: GroupPlan) -> tuple:
 
 class PredStrategy(Strategy):
     handshakes = True  # an interceptor stays with the target it met (see handshake)
+    keeps_deployment = True  # the plan the team was deployed on holds until news breaks it
 
     def __init__(self, brain) -> None:
         super().__init__(brain)
@@ -89,6 +90,7 @@ class PredStrategy(Strategy):
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
         self._handshaken: Leg | None = None  # the interception leg whose handshake is over
         self.groups_seen = 1  # groups my information showed at the last planning step
+        self._deployment: GroupPlan | None | bool = None
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
@@ -160,7 +162,7 @@ class PredStrategy(Strategy):
                 self.superseded(heard)
         if plan is None:
             plan = self.team_plan()
-            if plan is not None and leader == b.me and plan.leader != b.me:
+            if plan is not None and leader == b.me and (plan.leader != b.me or plan is self._deployment):
                 plan = self.endorse(plan)
         if plan is None:
             plan = self.plan_for(group)
@@ -267,31 +269,69 @@ class PredStrategy(Strategy):
             if len(p.routes) >= n and p.k <= led.k:
                 self.abandoned.add(plan_id(p))
 
-    def team_plan(self) -> GroupPlan | None:
-        """A plan made with the whole team together holds while nothing new is known: a link
-        that breaks on the way to the chain is no reason to start predicting again."""
-        b = self.brain
-        n = b.mission.n_agents
-        # of the whole-team plans this agent has heard, the newest that still stands: the
-        # members of a team that split follow one plan, not each its own
-        candidates = [self.following, *b.node.plans.values()]
+    def deployment(self) -> GroupPlan | None:
+        """The plan every agent knows from the start: Alg. 1 on the prior map with everyone
+        where it started (the deployment the team was caught in). It is the plan made with
+        the whole team together last, so it holds like one (see team_plan)."""
+        if self._deployment is None:
+            m = self.brain.mission
+            chain = self.chain_plan(dict(enumerate(m.start)), m.prior)
+            self._deployment = chain.ok and GroupPlan(
+                leader=0,
+                k=0,
+                digest=m.prior.digest,
+                ok=True,
+                routes={a: [(*(chain.goal_of(a) or m.start[a]), -1)] for a in range(m.n_agents)},
+                goals={a: chain.goal_of(a) for a in chain.assignment},
+                order=chain.order,
+            )
+        return self._deployment or None
+
+    def whole_plans(self) -> list[GroupPlan]:
+        """The plans made with the whole team together that I know of and have not given up,
+        newest first."""
+        n = self.brain.mission.n_agents
+        candidates = [self.following, *self.brain.node.plans.values()]
+        if self.keeps_deployment:
+            candidates.append(self.deployment())
         whole = [
             p
             for p in candidates
             if p is not None and p.ok and len(p.routes) >= n and plan_id(p) not in self.abandoned
         ]
-        for plan in sorted(whole, key=lambda p: (p.k, p.leader), reverse=True):
+        return sorted(whole, key=lambda p: (p.k, p.leader), reverse=True)
+
+    def team_plan(self) -> GroupPlan | None:
+        """A plan made with the whole team together holds while nothing new is known: a link
+        that breaks on the way to the chain is no reason to start predicting again, and news
+        that leaves the chain standing no reason to plan another (a door seen open, a shorter
+        way): the others, who do not know it, keep to the plan, and so the chain forms."""
+        # the newest that still stands: the members of a team that split follow one plan
+        for plan in self.whole_plans():
             if self.chain_holds(plan):
                 return plan
         return None
 
-    def chain_holds(self, plan: GroupPlan) -> bool:
-        """Whether the plan's chain still stands on what this agent now believes: its links
-        clear, and none of its relays found silent since."""
+    def kept_plan(self, whole: list[GroupPlan], positions, info: OccupancyGrid) -> ChainPlan | None:
+        """The whole-team plan a group that knows `info` keeps to (see team_plan), as Alg. 1
+        would give it from where the agents are."""
+        for plan in whole:
+            if any(a not in positions for a in plan.order) or not self.chain_holds(plan, info):
+                continue
+            goals = tuple(tuple(plan.goals[a]) for a in plan.order)
+            fields = [self.brain.cache.field(info, g) for g in goals]
+            legs = {a: (positions[a], goals[i], fields[i]) for i, a in enumerate(plan.order)}
+            assignment = {a: i for i, a in enumerate(plan.order)}
+            return ChainPlan(True, None, (), goals, assignment, LazyPaths(info, legs))
+        return None
+
+    def chain_holds(self, plan: GroupPlan, grid: OccupancyGrid | None = None) -> bool:
+        """Whether the plan's chain still stands on what this agent now believes (or on
+        `grid`): its links clear, and none of its relays found silent since."""
         b = self.brain
         if any(b.node.is_silent(a) for a in plan.order):
             return False
-        grid = b.belief.grid
+        grid = b.belief.grid if grid is None else grid
         hops = [b.mission.base] + [plan.goals[a] for a in plan.order if a in plan.goals]
         if not all(grid.is_free(*p) for p in hops[1:]):
             return False
@@ -478,13 +518,14 @@ class PredStrategy(Strategy):
         node = b.node
         info, stamps = self.predicted_information(g, grid)
         counted = frozenset(a for a in range(b.mission.n_agents) if not self.lost(a, group))
-        key = (info.digest, tuple(g), tuple(node.poses[j] for j in g), counted)
+        whole = self.whole_plans()
+        key = (info.digest, tuple(g), tuple(node.poses[j] for j in g), counted, tuple(map(plan_id, whole)))
         hit = self._predicted.get(key)
         if hit is None:
             if len(self._predicted) > 16:
                 self._predicted.clear()
             positions = {a: node.position(a) for a in sorted(counted)}
-            hit = self.chain_plan(positions, info)
+            hit = self.kept_plan(whole, positions, info) or self.chain_plan(positions, info)
             if not hit.ok:  # as my group would: go and look at the doors it has not seen
                 hit = self.chain_plan(positions, self.optimistic(info, stamps))
             self._predicted[key] = hit

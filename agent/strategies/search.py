@@ -21,6 +21,7 @@ PATIENCE = 30.0  # s a group waits to be found before it goes searching itself
 
 class SearchStrategy(PredStrategy):
     handshakes = False  # the paper's baseline as it was measured: the pack moves on at once
+    keeps_deployment = False  # it searches from the start
 
     def __init__(self, brain) -> None:
         super().__init__(brain)
