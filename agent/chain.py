@@ -303,20 +303,23 @@ def chain_feasible(
     _, goals = chain_goals(grid, base, goal, c_range, len(agents), vias, cache)
     if isinstance(goals, str):
         return False
-    if len(agents) >= len(goals):
-        key = ("regions", grid.digest)
-        regions = cache.extra.get(key)
-        if regions is None:
-            regions = cache.extra[key] = ndimage.label(~grid.occupied)[0]  # 4-connected; 0: occupied
-
-        def region(p: Point) -> int:
-            row, col = grid.cell_of(*p)
-            return int(regions[row, col]) if grid.in_bounds(row, col) else 0
-
-        found = {region(p) for p in [*goals, *agents.values()]}
-        if len(found) == 1 and 0 not in found:
-            return True
+    if len(agents) >= len(goals) and one_region(grid, [*goals, *agents.values()], cache):
+        return True
     return plan_chain(grid, agents, base, goal, c_range, cache, vias).ok
+
+
+def one_region(grid: OccupancyGrid, points: Sequence[Point], cache: FieldCache) -> bool:
+    """Whether the points are free and in one 4-connected free region of the grid: the
+    region a field's march from any of them reaches, so a path joins every two of them."""
+    key = ("regions", grid.digest)
+    regions = cache.extra.get(key)
+    if regions is None:
+        regions = cache.extra[key] = ndimage.label(~grid.occupied)[0]  # 4-connected; 0: occupied
+    found = set()
+    for p in points:
+        row, col = grid.cell_of(*p)
+        found.add(int(regions[row, col]) if grid.in_bounds(row, col) else 0)
+    return len(found) == 1 and 0 not in found
 
 
 class LazyPaths(Mapping):

@@ -254,3 +254,26 @@ def test_pred_concludes_infeasible_when_the_team_left_is_too_small():
     config = RunConfig(strategy="pred", base=(5, 15), goal=(115, 15), team=TeamConfig(n_agents=4))
     assert run_trial(config, scenario=hall_scene(team)).status == "success"
     assert run_trial(config, scenario=hall_scene(team), kills={1: 5}).status == "infeasible"
+
+
+def shortcut_scene() -> Scenario:
+    """Fig. 2's wall, door A open and staying so; door B, straight on the way to the goal,
+    opens. The group near the base sees B open and would find a shorter chain through it;
+    the group beyond the wall does not, and keeps to the chain through A."""
+    scene = fig2_scene()
+    occ = boxed(60, 240)
+    occ[:, 80:82] = True
+    occ[6:14, 80:82] = False  # door A, y 3-7 m
+    occ[26:34, 80:82] = False  # door B, y 13-17 m, closed on the prior map (its state below)
+    doors = (Door("A", (40, 3, 1, 4), True), Door("B", (40, 13, 1, 4), False))
+    world = WorldMap("shortcut", OccupancyGrid(occ, 0.5), doors, (5, 15), (115, 15))
+    return Scenario(world, (ChangeEvent(0.0, "door-open", "B"),), scene.agents, 0)
+
+
+def test_news_that_leaves_the_deployment_chain_standing_sends_nobody_to_tell_it():
+    trace = Trace()
+    r = run_trial(fig2_config("pred"), scenario=shortcut_scene(), trace=trace)
+    assert r.solvable and r.status == "success"
+    assert trace.intercepts == 0  # the chain through A holds: nobody goes back and forth
+    # the chain the team was deployed on, through door A (y 3-7 m)
+    assert any(abs(hop.x - 40) < 8 and hop.y < 9 for hop in r.chain)

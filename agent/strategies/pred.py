@@ -25,10 +25,11 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from itertools import pairwise
 
 import numpy as np
 
-from agent.chain import ChainPlan, LazyPaths
+from agent.chain import ChainPlan, LazyPaths, one_region
 from agent.fields import value_at
 from agent.motion import PathFollower
 from agent.paths import plan_path, point_at
@@ -307,8 +308,13 @@ class PredStrategy(Strategy):
         that leaves the chain standing no reason to plan another (a door seen open, a shorter
         way): the others, who do not know it, keep to the plan, and so the chain forms."""
         # the newest that still stands: the members of a team that split follow one plan
+        b = self.brain
         for plan in self.whole_plans():
-            if self.chain_holds(plan):
+            mine = plan.goals.get(b.me)
+            # and that I can reach my goal in (a robot shut in at the start plans for itself)
+            if self.chain_holds(plan) and (
+                mine is None or one_region(self.optimistic(b.belief.grid), [b.pose, mine], b.cache)
+            ):
                 return plan
         return None
 
@@ -331,14 +337,18 @@ class PredStrategy(Strategy):
         b = self.brain
         if any(b.node.is_silent(a) for a in plan.order):
             return False
+        return self.links_hold([plan.goals[a] for a in plan.order if a in plan.goals], grid)
+
+    def links_hold(self, goals, grid: OccupancyGrid | None = None) -> bool:
+        """Whether a chain through these goals (from the base on) stands on my belief (or
+        on `grid`): every goal free, every link in range and in sight."""
+        b = self.brain
         grid = b.belief.grid if grid is None else grid
-        hops = [b.mission.base] + [plan.goals[a] for a in plan.order if a in plan.goals]
-        if not all(grid.is_free(*p) for p in hops[1:]):
+        if not all(grid.is_free(*p) for p in goals):
             return False
         c = b.mission.team.c_range
-        return all(
-            distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in zip(hops, hops[1:], strict=False)
-        )
+        hops = [b.mission.base, *goals]
+        return all(distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in pairwise(hops))
 
     def endorse(self, plan: GroupPlan) -> GroupPlan:
         """A leader that follows another's whole-team plan tells it as its own (same routes,
