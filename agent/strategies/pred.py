@@ -29,7 +29,7 @@ from itertools import pairwise
 
 import numpy as np
 
-from agent.chain import ChainPlan, LazyPaths, one_region
+from agent.chain import ChainPlan, LazyPaths
 from agent.fields import value_at
 from agent.motion import PathFollower
 from agent.paths import plan_path, point_at
@@ -163,7 +163,7 @@ class PredStrategy(Strategy):
                 self.superseded(heard)
         if plan is None:
             plan = self.team_plan()
-            if plan is not None and leader == b.me and (plan.leader != b.me or plan is self._deployment):
+            if plan is not None and leader == b.me:
                 plan = self.endorse(plan)
         if plan is None:
             plan = self.plan_for(group)
@@ -308,13 +308,8 @@ class PredStrategy(Strategy):
         that leaves the chain standing no reason to plan another (a door seen open, a shorter
         way): the others, who do not know it, keep to the plan, and so the chain forms."""
         # the newest that still stands: the members of a team that split follow one plan
-        b = self.brain
         for plan in self.whole_plans():
-            mine = plan.goals.get(b.me)
-            # and that I can reach my goal in (a robot shut in at the start plans for itself)
-            if self.chain_holds(plan) and (
-                mine is None or one_region(self.optimistic(b.belief.grid), [b.pose, mine], b.cache)
-            ):
+            if self.chain_holds(plan):
                 return plan
         return None
 
@@ -351,8 +346,9 @@ class PredStrategy(Strategy):
         return all(distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in pairwise(hops))
 
     def endorse(self, plan: GroupPlan) -> GroupPlan:
-        """A leader that follows another's whole-team plan tells it as its own (same routes,
-        goals and information digest), refreshed so that its members keep to it."""
+        """A leader that follows a whole-team plan (another's, or its own of some time ago)
+        tells it as its own (same routes, goals and information digest), refreshed so that
+        its members keep to it: one told long ago they would take for stale, and plan anew."""
         mine = self._endorsed
         if mine is None or plan_id(mine) != plan_id(plan) or self.brain.k - mine.k >= REPLAN_EVERY:
             mine = plan.model_copy(update={"leader": self.brain.me, "k": self.brain.k})
@@ -712,6 +708,11 @@ class PredStrategy(Strategy):
                     self.legs.pop(0)
                     self.leg_follower = None
                     continue
+                f = self.following
+                if path is None and f is not None and len(f.routes) >= b.mission.n_agents:
+                    # my goal in a whole-team plan is out of my reach (shut in since it was
+                    # made, or from the start in the deployment): the plan is not mine
+                    self.abandoned.add(plan_id(f))
                 self.leg_follower = PathFollower(path or [b.pose])
                 self.leg_key = key
             wp = self.leg_follower.waypoint(self.leg_grid, b.pose, b.mission.team.speed * b.mission.dt)
