@@ -1,13 +1,18 @@
 """Pred: the paper's prediction-based planner (Alg. 2 and Alg. 3).
 
 The group's leader (its lowest id) plans for the group and relays the plan; members follow
-the newest plan of their leader, so a group converges on one plan. A plan is computed:
+the newest plan of their leader, so a group converges on one plan. A plan made with the
+whole team together holds while it stands on what the agent knows, and the first is the
+deployment plan every agent knows from the start (Alg. 1 on the prior map, everyone where it
+started): news that breaks no link of its chain (a door seen open, a shorter way) sends
+nobody to tell the others, who keep to it too. Otherwise a plan is computed:
 
 1. groups from own information: my group is whoever I heard of within a few ticks; the
    others are grouped by their last known positions (range and line of sight on my map);
 2. for every other group, its predicted information (the records it is known to hold, plus
    what it would see from where it was, with cell states from my belief) and its
-   predicted plan by Alg. 1 (Alg. 2, l. 4-7);
+   predicted plan (Alg. 2, l. 4-7): the whole-team plan it keeps to if that stands on its
+   predicted information, else Alg. 1 on it;
 3. my group's plan by Alg. 1 on my information, with the others where their predicted
    plans have taken them by now; then, in chain order, a member whose parent or child is
    in another group that (by prediction) heads for a different goal first intercepts it
@@ -91,7 +96,7 @@ class PredStrategy(Strategy):
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
         self._handshaken: Leg | None = None  # the interception leg whose handshake is over
         self.groups_seen = 1  # groups my information showed at the last planning step
-        self._deployment: GroupPlan | None | bool = None
+        self._deployment: GroupPlan | None | bool = None  # not made yet, or False: no chain on the prior
 
     # -- the group ----------------------------------------------------------------------
     def group(self) -> set[int]:
