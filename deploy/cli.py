@@ -27,6 +27,23 @@ class UserError(Exception):
     """A problem with what the user asked for: one line, exit status 2, no traceback."""
 
 
+def _add_hang_arg(p) -> None:
+    p.add_argument(
+        "--hang",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="seconds without an agent's heartbeat before the world takes it for hung and goes on "
+        "without it (default 2; raise it for dozens of agents on a few cores)",
+    )
+
+
+def _hang(s: float) -> float:
+    if not s > 0:  # also NaN
+        raise UserError(f"--hang {s}: give a positive number of seconds")
+    return s
+
+
 def _config(args) -> RunConfig:
     from deploy.inproc import trial_world_defaults
 
@@ -68,6 +85,7 @@ def cmd_run(args) -> int:
     from deploy.progress import tick_progress
 
     config = _config(args)
+    hang_s = _hang(args.hang)
     trace = Trace() if args.out else None
     with tick_progress(enabled=not args.json, total=config.max_ticks, label=f"seed {config.seed}") as prog:
         if args.inproc:
@@ -81,6 +99,7 @@ def cmd_run(args) -> int:
                 listen=args.listen,
                 out=Path(args.out) / "logs" if args.out else None,
                 timeline=_timeline(args.faults),
+                hang_s=hang_s,
                 realtime=args.realtime,
                 run=args.run,
                 record=Path(args.record) if args.record else None,
@@ -206,6 +225,7 @@ def cmd_world(args) -> int:
     options = WorldOptions(
         bus=_bus(args),
         deadline_s=args.deadline,
+        hang_s=_hang(args.hang),
         startup_s=args.startup,
         realtime=args.realtime,
     )
@@ -447,6 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tls-ca", metavar="FILE.pem", help="the CA that signed --tls-cert (for the clients)")
     _add_radio_args(p)
     p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock at FACTOR")
+    _add_hang_arg(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("secrets", help="make a run's credentials ahead of `relink run --secrets DIR`")
@@ -470,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--deadline", type=float, default=10.0, help="seconds a tick waits for commands")
     p.add_argument("--startup", type=float, default=90.0, help="seconds to wait for every process")
     p.add_argument("--realtime", type=float, metavar="FACTOR", help="tick on the wall clock")
+    _add_hang_arg(p)
     _add_node_args(p)
     p.set_defaults(func=cmd_world)
 

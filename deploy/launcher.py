@@ -44,6 +44,7 @@ class LaunchOptions:
     out: Path | None = None  # keep logs (and scenario, config) here; else a temporary directory
     timeline: Sequence[tuple[float, Fault]] = ()
     deadline_s: float = 10.0
+    hang_s: float = 2.0  # an agent's heartbeat silent this long: hung (raise it for big teams on few cores)
     realtime: float | None = None
     startup_s: float = 90.0
     run: str = "default"  # the run id keys are scoped by (one router per run, so no clash)
@@ -211,6 +212,7 @@ def launch(
                     bus.subscribe(key, "any")
             world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
             world_args += ["--deadline", str(options.deadline_s), "--startup", str(options.startup_s)]
+            world_args += ["--hang", str(options.hang_s)]
             if options.realtime:
                 world_args += ["--realtime", str(options.realtime)]
             sup.start("world", [*world_args, *common("world")])

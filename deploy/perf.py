@@ -258,7 +258,9 @@ def _role(cmd: list[bytes]) -> str:
     return "other"
 
 
-def distributed(config: RunConfig, startup_s: float = 90.0, deadline_s: float = 10.0) -> dict:
+def distributed(
+    config: RunConfig, startup_s: float = 90.0, deadline_s: float = 10.0, hang_s: float = 2.0
+) -> dict:
     """One launched run, watched: ticks/s from tick 0 to the end (start-up not counted); radio
     latency per tick, from the Tick reaching this listener to the last RxBatch of that tick
     reaching it, and the radio's own processing time as it reports it; bytes on the bus per
@@ -274,7 +276,9 @@ def distributed(config: RunConfig, startup_s: float = 90.0, deadline_s: float = 
     ep = free_loopback_endpoint()
     n = config.team.n_agents
     secrets = write_secrets(Path(tempfile.mkdtemp(prefix="relink-perf-")) / "secrets", "default", n)
-    options = LaunchOptions(listen=ep, secrets=secrets, startup_s=startup_s, deadline_s=deadline_s)
+    options = LaunchOptions(
+        listen=ep, secrets=secrets, startup_s=startup_s, deadline_s=deadline_s, hang_s=hang_s
+    )
     out: dict = {}
     runner = threading.Thread(target=lambda: out.update(result=launch(config, options)))
     runner.start()

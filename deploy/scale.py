@@ -30,6 +30,9 @@ COLUMNS: tuple[str, ...] = (
 # s a distributed tick may wait for a command: a team this big on 2 cores plans for long, and an
 # agent slower than the deadline would be taken for hung and the run would not be the same
 SCALE_DEADLINE_S = 900.0
+# s an agent's heartbeat may stay silent: dozens of agent processes on 2 cores starve each
+# other's heartbeat threads for seconds (at 2 s, 50 agents were taken for hung at tick 0)
+SCALE_HANG_S = 120.0
 
 
 def same_result(a: dict, b: dict) -> bool:
@@ -111,7 +114,8 @@ def measure(config: RunConfig, distributed: bool) -> list[dict]:
         "s_per_tick": r.wall_s / max(r.ticks, 1), "ticks_per_s": r.ticks / r.wall_s, "peak_agent_mb": None,
     }]  # fmt: skip
     if distributed:
-        d = distributed_run(config, startup_s=60.0 + 6.0 * config.team.n_agents, deadline_s=SCALE_DEADLINE_S)
+        startup_s = 60.0 + 6.0 * config.team.n_agents
+        d = distributed_run(config, startup_s=startup_s, deadline_s=SCALE_DEADLINE_S, hang_s=SCALE_HANG_S)
         rows.append({
             **common, "mode": "distributed", "status": d["status"], "ticks": d["ticks"], "wall_s": None,
             "s_per_tick": 1.0 / d["ticks_per_s"] if d["ticks_per_s"] else None,

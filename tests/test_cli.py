@@ -75,6 +75,7 @@ def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
         (["plot", "--run", "/nonexistent/run"], "not a run directory"),
         (["run", "--inproc", "--base", "0.2", "0.2"], "base"),
         (["run", "--inproc", "--loss", "1.5"], "--loss 1.5"),
+        (["run", "--inproc", "--hang", "0"], "--hang 0.0: give a positive number"),
         (["world", "--config", "/nonexistent/config.json"], "/nonexistent/config.json: cannot read"),
         (["secrets", "/proc/no/such"], "/proc/no/such: cannot write credentials"),
         (["router", "--acl", "/nonexistent/acl.json"], "--acl /nonexistent/acl.json: cannot read"),
