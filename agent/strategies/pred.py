@@ -68,6 +68,9 @@ def plan_id(plan: GroupPlan) -> tuple:
 class PredStrategy(Strategy):
     handshakes = True  # an interceptor stays with the target it met (see handshake)
     keeps_deployment = True  # the plan the team was deployed on holds until news breaks it
+    # whole-team plans tended as Pred needs them: a member gives up the ones its leader gave up
+    # (superseded), a leader refreshes its own (endorse), one I cannot reach is given up
+    tends_team_plans = True
 
     def __init__(self, brain) -> None:
         super().__init__(brain)
@@ -165,10 +168,11 @@ class PredStrategy(Strategy):
             heard = b.node.plans.get(leader)
             if heard is not None and b.me in heard.routes and b.k - heard.k <= 2 * REPLAN_EVERY:
                 plan = heard
-                self.superseded(heard)
+                if self.tends_team_plans:
+                    self.superseded(heard)
         if plan is None:
             plan = self.team_plan()
-            if plan is not None and leader == b.me:
+            if plan is not None and leader == b.me and (plan.leader != b.me or self.tends_team_plans):
                 plan = self.endorse(plan)
         if plan is None:
             plan = self.plan_for(group)
@@ -714,7 +718,8 @@ class PredStrategy(Strategy):
                     self.leg_follower = None
                     continue
                 f = self.following
-                if path is None and f is not None and len(f.routes) >= b.mission.n_agents:
+                whole = f is not None and len(f.routes) >= b.mission.n_agents
+                if path is None and whole and self.tends_team_plans:
                     # my goal in a whole-team plan is out of my reach (shut in since it was
                     # made, or from the start in the deployment): the plan is not mine
                     self.abandoned.add(plan_id(f))

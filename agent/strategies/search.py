@@ -22,6 +22,7 @@ PATIENCE = 30.0  # s a group waits to be found before it goes searching itself
 class SearchStrategy(PredStrategy):
     handshakes = False  # the paper's baseline as it was measured: the pack moves on at once
     keeps_deployment = False  # it searches from the start
+    tends_team_plans = False  # whole-team plans kept as in the baseline measured in session 4
 
     def __init__(self, brain) -> None:
         super().__init__(brain)
