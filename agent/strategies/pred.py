@@ -337,10 +337,12 @@ class PredStrategy(Strategy):
 
     def chain_holds(self, plan: GroupPlan, grid: OccupancyGrid | None = None) -> bool:
         """Whether the plan's chain still stands on what this agent now believes (or on
-        `grid`): its links clear, and none of its relays found silent since."""
+        `grid`): its links clear, and none of its relays found silent or lost since."""
         b = self.brain
         if any(b.node.is_silent(a) for a in plan.order):
             return False
+        if self.tends_team_plans and any(self.lost(a, {b.me}) for a in plan.order):
+            return False  # one of its relays was looked for where it had to be, and not found
         return self.links_hold([plan.goals[a] for a in plan.order if a in plan.goals], grid)
 
     def links_hold(self, goals, grid: OccupancyGrid | None = None) -> bool:
