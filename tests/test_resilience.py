@@ -12,7 +12,6 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-import pytest
 from procs import ROOT, free_endpoint, processes_of, relink, start, without_wall
 
 
@@ -84,12 +83,6 @@ def _gone(ep: str, within: float) -> list[int]:
     return processes_of(ep)
 
 
-@pytest.mark.xfail(
-    reason="session 7's Pred (the deployment plan) can stall without a relay that died out of "
-    "everyone's hearing: in process, agent 3 of trial 8 killed at tick 30 gives a timeout even at "
-    "600 s, killed at ticks 40-90 success in 222-273 s; the kill here lands near there. To fix",
-    strict=False,
-)
 def test_an_agent_killed_is_seen_dead_and_the_trial_goes_on_without_it(tmp_path):
     """SIGKILL to agent 3: the world sees it gone within 2 s by its liveliness, leaves it where
     it stopped with its radio off and no longer counts it as a relay; the others find it

@@ -249,6 +249,17 @@ def test_pred_forms_the_chain_without_an_agent_whose_process_died():
     assert 2 not in [link.agent for link in dead.chain]
 
 
+def test_pred_goes_on_without_a_relay_that_died_out_of_everyones_hearing():
+    """Trial 8, agent 3 dies 6 s in, on its way up the corridor and out of everyone's range:
+    nobody can find it silent from where it was (it may have gone anywhere since), and the
+    team waited on it as a relay until the time ran out (session 7). The goal it was to go
+    to is in sight of an agent resting below it: not heard there long after it was due, it
+    is missed, and the chain is formed without it."""
+    result = run_trial(RunConfig(seed=8, strategy="pred"), kills={3: 30})
+    assert result.status == "success"
+    assert 3 not in [link.agent for link in result.chain]
+
+
 def test_pred_concludes_infeasible_when_the_team_left_is_too_small():
     team = [(8, 15), (10, 12), (12, 15), (10, 18)]
     config = RunConfig(strategy="pred", base=(5, 15), goal=(115, 15), team=TeamConfig(n_agents=4))

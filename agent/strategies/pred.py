@@ -55,6 +55,10 @@ REPLAN_EVERY = 25  # ticks: predictions move with time even when information doe
 HANDOVER_SLACK = 2.0  # s: records this recent need not have reached an intercepted agent
 GROUP_MEMORY = 10  # ticks an agent stays in my group after its last link to me
 SILENT = 2.5  # s without news, just past GROUP_MEMORY, before an agent that should be heard is missed
+# s past its due time, without news of it, before an agent awaited at a goal in sight is missed:
+# in a trial nobody dies in, every such miss is a wrong prediction, and the agent is planned
+# without until news of it comes; a minute leaves those to the interceptions
+AWAITED = 60.0
 HANDSHAKE = 5.0  # s an interceptor stays with the target it met until they hold the same records
 HANDSHAKE_GAP = 5.0  # m: close enough to a target met; nearer, the interceptor waits where it is
 Leg = tuple[float, float, int]
@@ -99,6 +103,7 @@ class PredStrategy(Strategy):
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
         self._handshaken: Leg | None = None  # the interception leg whose handshake is over
         self.groups_seen = 1  # groups my information showed at the last planning step
+        self._rest: tuple | None = None  # (group and plan, since when) while I rest at my goal
         self._deployment: GroupPlan | None | bool = None  # not made yet, or False: no chain on the prior
 
     # -- the group ----------------------------------------------------------------------
@@ -139,6 +144,35 @@ class PredStrategy(Strategy):
             ]
             if all(line_of_sight(grid, b.pose, q) for q in [(x, y), *around]):
                 node.missed[j] = node.silent[j] = b.t
+
+    def look_where_awaited(self, plan: GroupPlan, group: set[int], status: str) -> None:
+        """At rest at my goal for STALL s, with the chain not formed: an agent the plan counts
+        on, long due at its goal there, a goal in my range and sight, is not there (I would
+        hear it). It counts missed. A robot whose process died out of everyone's hearing is
+        never found silent (where it may have gone grows with the time), and the team would
+        wait on it as a relay forever; the goal it was to go to is where to look, and one in
+        sight needs no journey. Only at rest (on the way, a late agent is the rule) and
+        AWAITED s past its due time."""
+        b = self.brain
+        key = (frozenset(group), plan_id(plan))
+        if status != "arrived" or self._rest is None or self._rest[0] != key:
+            self._rest = (key, b.t) if status == "arrived" else None
+            return
+        if b.t - self._rest[1] < STALL:
+            return
+        node, c, v = b.node, b.mission.team.c_range, b.mission.team.speed
+        grid = b.belief.grid
+        for j, goal in (plan.goals or {}).items():
+            x, y, tj = node.poses[j]
+            if j in group or self.lost(j, group):
+                continue
+            if distance(b.pose, goal) + GOAL_MATCH > c or b.t - tj < distance((x, y), goal) / v + AWAITED:
+                continue
+            if not line_of_sight(grid, b.pose, goal):
+                continue
+            way = value_at(b.cache.field(grid, goal), grid, (x, y))
+            if not math.isfinite(way) or b.t - tj >= way / v + AWAITED:
+                node.missed[j] = b.t
 
     def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
         """Trapped, or looked for at the end of its predicted path and not found there: no
@@ -189,6 +223,8 @@ class PredStrategy(Strategy):
                 return b.pose, "active"  # no chain with whom we know of; not a conclusion
         wp, status = self.follow_legs(group)
         self.watch_for_stall(plan, group, status)
+        if self.tends_team_plans:
+            self.look_where_awaited(plan, group, status)
         return wp, status
 
     def handshake(self, group: set[int]) -> tuple[float, float] | None:
