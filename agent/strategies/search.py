@@ -78,14 +78,15 @@ class SearchStrategy(PredStrategy):
                 # another group is closer to the base: it searches, we wait for it
                 routes = {a: [(*node.position(a), -1)] for a in group}
                 return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
-        # we search: the nearest missing agent, by the distance from the nearest member
+        # we search: the nearest missing agent, by the distance from the nearest member; the
+        # fields are the targets' (where they were last known changes only with news of them,
+        # so a replan as the pack moves costs no FMM), read where the members are
         best = None
-        for a in sorted(group):
-            field = b.cache.field(search_grid, node.position(a))
-            for j in reachable:
-                d = value_at(field, search_grid, node.position(j))
-                if math.isfinite(d) and (best is None or d < best[0]):
-                    best = (d, j)
+        for j in reachable:
+            field = b.cache.field(search_grid, node.position(j))
+            d = min(value_at(field, search_grid, node.position(a)) for a in group)
+            if math.isfinite(d) and (best is None or d < best[0]):
+                best = (d, j)
         if best is None:
             return self.chain_for_all(group)
         target = best[1]
