@@ -229,6 +229,66 @@ def test_an_agent_flickering_at_the_edge_of_a_link_stays_in_the_group():
     assert seen[4] == {0}
 
 
+def test_a_group_whose_member_waits_for_a_missing_neighbour_gives_up_the_whole_team_plan():
+    """Chain 0-1-2 of a whole-team plan; 0 (the leader) and 1 wait at their goals, 2 is
+    elsewhere. The leader's own neighbour is with it, its member's is not: the group gives
+    the plan up after STALL s. Members follow their leader, so a member's stall alone
+    (before session 8) left the group waiting for 2 for ever."""
+    from agent.brain import Brain
+    from agent.strategies.pred import STALL, plan_id
+    from protocol.messages import GroupPlan
+
+    goals = {0: (4.0, 4.0), 1: (8.0, 4.0), 2: (12.0, 4.0)}
+    mission = Mission(
+        OccupancyGrid(boxed(20, 40), 0.5), (2, 4), (12, 4), (goals[0], goals[1], (16, 8)),
+        TeamConfig(n_agents=3), 0.2, "pred",
+    )  # fmt: skip
+    brain = Brain(0, mission)
+    routes = {a: [(*g, -1)] for a, g in goals.items()}
+    plan = GroupPlan(leader=0, k=0, digest="d", ok=True, routes=routes, goals=goals, order=[0, 1, 2])
+    strategy = brain.strategy
+    for k in (1, 2, int(STALL / mission.dt) + 3):
+        brain.k = k
+        strategy.watch_for_stall(plan, {0, 1}, "arrived")
+    assert plan_id(plan) in strategy.abandoned
+    # with 2 with us nothing is missing: the plan is kept
+    brain2 = Brain(0, mission)
+    brain2.node.poses[2] = (*goals[2], 0.0)
+    for k in (1, 2, int(STALL / mission.dt) + 3):
+        brain2.k = k
+        brain2.strategy.watch_for_stall(plan, {0, 1, 2}, "arrived")
+    assert plan_id(plan) not in brain2.strategy.abandoned
+
+
+def test_a_spare_goes_to_look_for_a_relay_of_another_group_long_overdue_at_its_goal():
+    """My group of one is a spare in the chain it plans; agent 1 of another group is to hold
+    the relay point at (30, 5). Before it is due there the spare stays put; OVERDUE_SLACK s
+    after, it goes to the end of 1's predicted path (and then back): two groups that each
+    count on the other to fill a relay point otherwise wait for ever (trial 61, with
+    interceptions at the path's end, timed out so)."""
+    from agent.brain import Brain
+    from agent.chain import ChainPlan
+    from agent.strategies.pred import OVERDUE_SLACK
+
+    mission = Mission(
+        OccupancyGrid(boxed(20, 100), 0.5), (2, 5), (45, 5), ((4, 5), (10, 5)), TeamConfig(n_agents=2), 0.2,
+        "pred",
+    )  # fmt: skip
+    path = ((10.0, 5.0), (30.0, 5.0))
+    theirs = ChainPlan(True, None, path, ((30.0, 5.0),), {1: 0}, {1: path})
+    mine = ChainPlan(True, None, path, ((30.0, 5.0),), {1: 0}, {})
+    brain = Brain(0, mission)
+    due = 20.0 / mission.team.speed
+    seen = []
+    for t in (due + OVERDUE_SLACK - 1, due + OVERDUE_SLACK + 1):
+        brain.k = round(t / mission.dt)
+        routes: dict = {}
+        brain.strategy.send_spares(routes, mine, {0}, {1: theirs}, {1: 20.0}, brain.belief.grid)
+        seen.append(routes[0])
+    assert seen[0] == [(4.0, 5.0, -1)]
+    assert seen[1] == [(30.0, 5.0, 1), (4.0, 5.0, -1)]
+
+
 def hall_scene(team) -> Scenario:
     """An open hall, 120 m x 30 m, base at one end and goal at the other: four hops of the
     30 m range, so a chain needs four of the team."""
@@ -252,9 +312,10 @@ def test_pred_forms_the_chain_without_an_agent_whose_process_died():
 def test_pred_goes_on_without_a_relay_that_died_out_of_everyones_hearing():
     """Trial 8, agent 3 dies 6 s in, on its way up the corridor and out of everyone's range:
     nobody can find it silent from where it was (it may have gone anywhere since), and the
-    team waited on it as a relay until the time ran out (session 7). The goal it was to go
-    to is in sight of an agent resting below it: not heard there long after it was due, it
-    is missed, and the chain is formed without it."""
+    team waited on it as a relay until the time ran out (session 7). Long past the time it
+    was due, it is looked for (a spare goes to where it was to be; a group at its goals with
+    a chain neighbour missing gives the plan up), not found, and the chain is formed without
+    it."""
     result = run_trial(RunConfig(seed=8, strategy="pred"), kills={3: 30})
     assert result.status == "success"
     assert 3 not in [link.agent for link in result.chain]

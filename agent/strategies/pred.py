@@ -55,10 +55,6 @@ REPLAN_EVERY = 25  # ticks: predictions move with time even when information doe
 HANDOVER_SLACK = 2.0  # s: records this recent need not have reached an intercepted agent
 GROUP_MEMORY = 10  # ticks an agent stays in my group after its last link to me
 SILENT = 2.5  # s without news, just past GROUP_MEMORY, before an agent that should be heard is missed
-# s past its due time, without news of it, before an agent awaited at a goal in sight is missed:
-# in a trial nobody dies in, every such miss is a wrong prediction, and the agent is planned
-# without until news of it comes; a minute leaves those to the interceptions
-AWAITED = 60.0
 HANDSHAKE = 5.0  # s an interceptor stays with the target it met until they hold the same records
 HANDSHAKE_GAP = 5.0  # m: close enough to a target met; nearer, the interceptor waits where it is
 Leg = tuple[float, float, int]
@@ -103,7 +99,6 @@ class PredStrategy(Strategy):
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
         self._handshaken: Leg | None = None  # the interception leg whose handshake is over
         self.groups_seen = 1  # groups my information showed at the last planning step
-        self._rest: tuple | None = None  # (group and plan, since when) while I rest at my goal
         self._deployment: GroupPlan | None | bool = None  # not made yet, or False: no chain on the prior
 
     # -- the group ----------------------------------------------------------------------
@@ -144,35 +139,6 @@ class PredStrategy(Strategy):
             ]
             if all(line_of_sight(grid, b.pose, q) for q in [(x, y), *around]):
                 node.missed[j] = node.silent[j] = b.t
-
-    def look_where_awaited(self, plan: GroupPlan, group: set[int], status: str) -> None:
-        """At rest at my goal for STALL s, with the chain not formed: an agent the plan counts
-        on, long due at its goal there, a goal in my range and sight, is not there (I would
-        hear it). It counts missed. A robot whose process died out of everyone's hearing is
-        never found silent (where it may have gone grows with the time), and the team would
-        wait on it as a relay forever; the goal it was to go to is where to look, and one in
-        sight needs no journey. Only at rest (on the way, a late agent is the rule) and
-        AWAITED s past its due time."""
-        b = self.brain
-        key = (frozenset(group), plan_id(plan))
-        if status != "arrived" or self._rest is None or self._rest[0] != key:
-            self._rest = (key, b.t) if status == "arrived" else None
-            return
-        if b.t - self._rest[1] < STALL:
-            return
-        node, c, v = b.node, b.mission.team.c_range, b.mission.team.speed
-        grid = b.belief.grid
-        for j, goal in (plan.goals or {}).items():
-            x, y, tj = node.poses[j]
-            if j in group or self.lost(j, group):
-                continue
-            if distance(b.pose, goal) + GOAL_MATCH > c or b.t - tj < distance((x, y), goal) / v + AWAITED:
-                continue
-            if not line_of_sight(grid, b.pose, goal):
-                continue
-            way = value_at(b.cache.field(grid, goal), grid, (x, y))
-            if not math.isfinite(way) or b.t - tj >= way / v + AWAITED:
-                node.missed[j] = b.t
 
     def lost(self, j: int, group: set[int], travel: float = 0.0) -> bool:
         """Trapped, or looked for at the end of its predicted path and not found there: no
@@ -223,8 +189,6 @@ class PredStrategy(Strategy):
                 return b.pose, "active"  # no chain with whom we know of; not a conclusion
         wp, status = self.follow_legs(group)
         self.watch_for_stall(plan, group, status)
-        if self.tends_team_plans:
-            self.look_where_awaited(plan, group, status)
         return wp, status
 
     def handshake(self, group: set[int]) -> tuple[float, float] | None:
@@ -285,17 +249,22 @@ class PredStrategy(Strategy):
         return wp, "infeasible"
 
     def watch_for_stall(self, plan: GroupPlan, group: set[int], status: str) -> None:
-        """At my goal of a whole-team plan, and my neighbours in its chain are not with me:
-        after a while the plan is given up, and prediction (with interception) takes over."""
+        """My group at its goals of a whole-team plan, and a chain neighbour of one of us is
+        not with us: after a while the plan is given up, and prediction (with interception)
+        takes over. The group's neighbours, not only mine: the leader decides for the group,
+        and its own neighbours may be with it while a member's is missing (with interceptions
+        at the path's end, trial 25 waited so until the time ran out)."""
         b = self.brain
         order = list(plan.order)
         whole = len(plan.routes) >= b.mission.n_agents
         if not whole or status != "arrived" or b.me not in order:
             self._stalled_since = None
             return
-        i = order.index(b.me)
-        neighbours = [order[j] for j in (i - 1, i + 1) if 0 <= j < len(order)]
-        if all(n in group for n in neighbours):
+        members = [i for i, a in enumerate(order) if a in group]
+        node = b.node
+        at_goals = all(distance(node.position(order[i]), plan.goals[order[i]]) < GOAL_MATCH for i in members)
+        neighbours = [order[j] for i in members for j in (i - 1, i + 1) if 0 <= j < len(order)]
+        if not at_goals or all(n in group for n in neighbours):
             self._stalled_since = None
             return
         if self._stalled_since is None:
@@ -494,12 +463,38 @@ class PredStrategy(Strategy):
             goal = plan.goal_of(a)
             legs.append((goal[0], goal[1], -1))
             routes[a] = legs
-        for a in group:
-            routes.setdefault(a, [(*node.position(a), -1)])  # spare: stays where it is
+        self.send_spares(routes, plan, group, predicted, travel, grid)
         goals = {a: plan.goal_of(a) for a in plan.assignment}
         return GroupPlan(
             leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
         )
+
+    def send_spares(self, routes, plan: ChainPlan, group: set[int], predicted, travel, grid) -> None:
+        """A spare stays where it is; but an agent of the chain in another group long overdue
+        at its goal (OVERDUE_SLACK s past the time its predicted path takes) is looked for by
+        the spare nearest to it: the chain has not formed, so some prediction is wrong, and the
+        relays of my group cannot leave their goals to find out which. With spares only, two
+        groups that each count on the other to fill a relay point wait for ever."""
+        b = self.brain
+        node, t, v = b.node, b.t, b.mission.team.speed
+        spares = [a for a in sorted(group) if a not in routes]
+        overdue = [
+            j
+            for j in plan.order
+            if j not in group and j in predicted and t > node.poses[j][2] + travel[j] / v + OVERDUE_SLACK
+        ]
+        for j in overdue:
+            if not spares:
+                break
+            end = (predicted[j].paths.get(j) or [node.position(j)])[-1]
+            here = b.cache.field(grid, end)
+            a = min(spares, key=lambda s: (value_at(here, grid, node.position(s)), s))
+            if not math.isfinite(value_at(here, grid, node.position(a))):
+                continue
+            spares.remove(a)
+            routes[a] = [self.intercept(a, j, predicted[j], grid), (*node.position(a), -1)]
+        for a in spares:
+            routes[a] = [(*node.position(a), -1)]  # stays where it is
 
     def plans_meet(self, plan: ChainPlan, group: set[int], predicted, where) -> bool:
         """Whether my group going to its goals and every other group to the goals of its
