@@ -260,7 +260,8 @@ class PredStrategy(Strategy):
         if not whole or status != "arrived" or b.me not in order:
             self._stalled_since = None
             return
-        members = [i for i, a in enumerate(order) if a in group]
+        # Search keeps the watch of the baseline measured in session 4: mine only
+        members = [i for i, a in enumerate(order) if a in group and (self.tends_team_plans or a == b.me)]
         node = b.node
         at_goals = all(distance(node.position(order[i]), plan.goals[order[i]]) < GOAL_MATCH for i in members)
         neighbours = [order[j] for i in members for j in (i - 1, i + 1) if 0 <= j < len(order)]
