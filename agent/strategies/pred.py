@@ -20,10 +20,11 @@ nobody to tell the others, who keep to it too. Otherwise a plan is computed:
 
 A member that reaches an interception point and does not find its target says so (`missed`);
 the target is then predicted at the end of its path, and once missed there it counts as
-lost and the chain is planned without it. A plan that fails on the belief is retried on the
-optimistic belief (unverified doors of the building plan open): the team goes to look, and
-concludes `infeasible` only when even that fails. An agent that can reach nothing tours its
-region (see `agent.trapped`) and reports itself trapped.
+lost and the chain is planned without it. A relay of another group long overdue at its goal is
+looked for by a spare of my group (a wrong prediction: somebody must go and see). A plan that
+fails on the belief is retried on the optimistic belief (unverified doors of the building plan
+open): the team goes to look, and concludes `infeasible` only when even that fails. An agent
+that can reach nothing tours its region (see `agent.trapped`) and reports itself trapped.
 """
 
 from __future__ import annotations
