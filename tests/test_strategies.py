@@ -278,12 +278,12 @@ def test_a_spare_goes_to_look_for_a_relay_of_another_group_long_overdue_at_its_g
     theirs = ChainPlan(True, None, path, ((30.0, 5.0),), {1: 0}, {1: path})
     mine = ChainPlan(True, None, path, ((30.0, 5.0),), {1: 0}, {})
     brain = Brain(0, mission)
-    due = 20.0 / mission.team.speed
+    due = 20.0 / mission.team.speed  # news of 1 at t = 0, 20 m to go
     seen = []
     for t in (due + OVERDUE_SLACK - 1, due + OVERDUE_SLACK + 1):
         brain.k = round(t / mission.dt)
         routes: dict = {}
-        brain.strategy.send_spares(routes, mine, {0}, {1: theirs}, {1: 20.0}, brain.belief.grid)
+        brain.strategy.send_spares(routes, mine, {0}, {1: theirs}, {1: due}, brain.belief.grid)
         seen.append(routes[0])
     assert seen[0] == [(4.0, 5.0, -1)]
     assert seen[1] == [(30.0, 5.0, 1), (4.0, 5.0, -1)]

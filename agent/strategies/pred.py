@@ -408,6 +408,7 @@ class PredStrategy(Strategy):
         predicted: dict[int, ChainPlan] = {}
         where: dict[int, tuple[float, float]] = {}
         travel: dict[int, float] = {}
+        due: dict[int, float] = {}
         last = {j: node.position(j) for j in others}
         leader_of: dict[int, int] = {}
         parts = components(comm_graph(grid, last, m.team.c_range)) if last else []
@@ -419,6 +420,7 @@ class PredStrategy(Strategy):
                 predicted[j] = plan
                 path = list(plan.paths.get(j) or [last[j]])
                 travel[j] = polyline_length(path)
+                due[j] = node.poses[j][2] + travel[j] / v  # when it should be in place
                 elapsed = t - node.poses[j][2]
                 missed_on_way = node.missed.get(j, -1.0) > node.poses[j][2]
                 where[j] = path[-1] if missed_on_way else point_at(path, v * elapsed)
@@ -446,13 +448,12 @@ class PredStrategy(Strategy):
             for nb in (order[idx - 1] if idx > 0 else None, order[idx + 1] if idx + 1 < len(order) else None):
                 if nb is None or nb in group or nb not in predicted or self.lost(nb, group, travel[nb]):
                     continue
-                due = node.poses[nb][2] + travel[nb] / v  # when it should have been in place
-                if self.cycle_fix and self.cycling(nb, leader_of, group) and t <= due + 3 * OVERDUE_SLACK:
+                if self.cycle_fix and self.cycling(nb, leader_of, group) and t <= due[nb] + 3 * OVERDUE_SLACK:
                     continue  # that group intercepts us: our chain stays fixed for it to come to
                 theirs = predicted[nb].goal_of(nb)
                 ours = plan.goal_of(nb)
                 differ = theirs is None or ours is None or distance(theirs, ours) > GOAL_MATCH
-                late = t > due + OVERDUE_SLACK
+                late = t > due[nb] + OVERDUE_SLACK
                 # overdue: it should be where my goal's link would reach it, and I am there
                 overdue = late and distance(node.position(a), plan.goal_of(a)) < GOAL_MATCH
                 # one decided is seen through until the news is delivered: decided afresh at
@@ -465,33 +466,29 @@ class PredStrategy(Strategy):
             goal = plan.goal_of(a)
             legs.append((goal[0], goal[1], -1))
             routes[a] = legs
-        self.send_spares(routes, plan, group, predicted, travel, grid)
+        self.send_spares(routes, plan, group, predicted, due, grid)
         goals = {a: plan.goal_of(a) for a in plan.assignment}
         return GroupPlan(
             leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
         )
 
-    def send_spares(self, routes, plan: ChainPlan, group: set[int], predicted, travel, grid) -> None:
+    def send_spares(self, routes, plan: ChainPlan, group: set[int], predicted, due, grid) -> None:
         """A spare stays where it is; but an agent of the chain in another group long overdue
         at its goal (OVERDUE_SLACK s past the time its predicted path takes) is looked for by
         the spare nearest to it: the chain has not formed, so some prediction is wrong, and the
         relays of my group cannot leave their goals to find out which. With spares only, two
         groups that each count on the other to fill a relay point wait for ever."""
         b = self.brain
-        node, t, v = b.node, b.t, b.mission.team.speed
+        node = b.node
         spares = [a for a in sorted(group) if a not in routes]
-        overdue = [
-            j
-            for j in plan.order
-            if j not in group and j in predicted and t > node.poses[j][2] + travel[j] / v + OVERDUE_SLACK
-        ]
+        overdue = [j for j in plan.order if j in due and b.t > due[j] + OVERDUE_SLACK]  # others only
         for j in overdue:
             if not spares:
                 break
             end = (predicted[j].paths.get(j) or [node.position(j)])[-1]
             here = b.cache.field(grid, end)
-            a = min(spares, key=lambda s: (value_at(here, grid, node.position(s)), s))
-            if not math.isfinite(value_at(here, grid, node.position(a))):
+            d, a = min((value_at(here, grid, node.position(s)), s) for s in spares)
+            if not math.isfinite(d):
                 continue
             spares.remove(a)
             routes[a] = [self.intercept(a, j, predicted[j], grid), (*node.position(a), -1)]
