@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from array import array
+from collections import OrderedDict
 
 import numpy as np
 
@@ -18,30 +20,62 @@ _NEIGHBOURS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1,
 def descend(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point) -> list[Point] | None:
     """Cell path from `start` down the field to its source `target`; None if unreachable.
 
-    Diagonal steps that would cut a wall corner are not taken, so every step is free.
+    Each step goes to the lowest of the 8 neighbours (the first in `_NEIGHBOURS` order on a
+    tie) while it is lower than the cell itself. Diagonal steps that would cut a wall corner
+    are not taken, so every step is free.
     """
     row, col = grid.cell_of(*start)
     if not grid.in_bounds(row, col) or not math.isfinite(field[row, col]):
         return None
+    nxt = _downhill(field, grid)
     ny, nx = field.shape
-    occ = grid.occupied
-    pts: list[Point] = [(float(start[0]), float(start[1]))]
+    steps = []
+    i = row * nx + col
     for _ in range(ny * nx):
-        best, best_rc = field[row, col], None
-        for dr, dc in _NEIGHBOURS:
-            r, c = row + dr, col + dc
-            if not (0 <= r < ny and 0 <= c < nx) or occ[r, c]:
-                continue
-            if dr and dc and (occ[row + dr, col] or occ[row, col + dc]):
-                continue
-            if field[r, c] < best:
-                best, best_rc = field[r, c], (r, c)
-        if best_rc is None:
+        i = nxt[i]
+        if i < 0:
             break
-        row, col = best_rc
-        pts.append(grid.center_of(row, col))
-    pts.append((float(target[0]), float(target[1])))
-    return pts
+        steps.append(i)
+    rows, cols = np.divmod(np.asarray(steps, dtype=np.int64), nx)
+    xs = grid.origin[0] + (cols + 0.5) * grid.resolution  # `center_of`, to the last bit
+    ys = grid.origin[1] + (rows + 0.5) * grid.resolution
+    cells = list(zip(xs.tolist(), ys.tolist(), strict=True))
+    return [(float(start[0]), float(start[1])), *cells, (float(target[0]), float(target[1]))]
+
+
+_downhill_cache: OrderedDict[tuple, tuple[np.ndarray, array]] = OrderedDict()
+
+
+def _downhill(field: np.ndarray, grid: OccupancyGrid) -> array:
+    """Every cell's next cell down the field (flat index; -1 at a minimum), for the whole
+    field at once: a field is descended from many starts while its map holds (kept for the
+    read-only fields of a `FieldCache`, by identity)."""
+    key = (id(field), grid.digest)
+    hit = _downhill_cache.get(key)
+    if hit is not None and hit[0] is field:
+        _downhill_cache.move_to_end(key)
+        return hit[1]
+    ny, nx = field.shape
+    occ = np.ones((ny + 2, nx + 2), dtype=bool)
+    occ[1:-1, 1:-1] = grid.occupied
+    val = np.full((ny + 2, nx + 2), np.inf)
+    val[1:-1, 1:-1] = field
+    cand = np.empty((len(_NEIGHBOURS), ny, nx))
+    for k, (dr, dc) in enumerate(_NEIGHBOURS):
+        blocked = occ[1 + dr : 1 + dr + ny, 1 + dc : 1 + dc + nx]
+        if dr and dc:
+            blocked = blocked | occ[1 + dr : 1 + dr + ny, 1:-1] | occ[1:-1, 1 + dc : 1 + dc + nx]
+        cand[k] = np.where(blocked, np.inf, val[1 + dr : 1 + dr + ny, 1 + dc : 1 + dc + nx])
+    best = np.argmin(cand, axis=0)  # the first of equal minima, as the scan in order takes
+    down = np.take_along_axis(cand, best[None], axis=0)[0] < field
+    steps = np.array([dr * nx + dc for dr, dc in _NEIGHBOURS])
+    nxt = np.where(down, np.arange(ny * nx).reshape(ny, nx) + steps[best], -1)
+    nxt = array("i", nxt.astype(np.int32).ravel().tobytes())  # compact, and read as Python ints
+    if not field.flags.writeable:
+        _downhill_cache[key] = (field, nxt)
+        while len(_downhill_cache) > 16:
+            _downhill_cache.popitem(last=False)
+    return nxt
 
 
 def shortcut(grid: OccupancyGrid, pts: list[Point]) -> list[Point]:

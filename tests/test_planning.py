@@ -20,7 +20,7 @@ from agent.chain import (
     plan_chain,
 )
 from agent.fields import FieldCache, distance_field, value_at
-from agent.paths import plan_path
+from agent.paths import descend, plan_path
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
@@ -220,3 +220,44 @@ def test_chain_feasible_is_plan_chain_ok():
                 assert chain_feasible(grid, agents, w.base, w.goal, 30.0, cache) == ok
                 answers.add((ok, cache.computed == 1))  # one field: told without Alg. 1
     assert {(True, True), (False, False)} <= answers
+
+
+def descend_cell_by_cell(field, grid, start, target):
+    """The descent's definition, one neighbour at a time: the reference for `descend`."""
+    row, col = grid.cell_of(*start)
+    if not grid.in_bounds(row, col) or not np.isfinite(field[row, col]):
+        return None
+    ny, nx = field.shape
+    occ = grid.occupied
+    pts = [(float(start[0]), float(start[1]))]
+    while True:
+        best, best_rc = field[row, col], None
+        for dr, dc in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]:
+            r, c = row + dr, col + dc
+            if not (0 <= r < ny and 0 <= c < nx) or occ[r, c]:
+                continue
+            if dr and dc and (occ[row + dr, col] or occ[row, col + dc]):
+                continue
+            if field[r, c] < best:
+                best, best_rc = field[r, c], (r, c)
+        if best_rc is None:
+            break
+        row, col = best_rc
+        pts.append(grid.center_of(row, col))
+    return [*pts, (float(target[0]), float(target[1]))]
+
+
+def test_descent_is_the_cell_by_cell_steepest_descent_to_the_last_bit():
+    rng = np.random.default_rng(5)
+    cache = FieldCache()
+    for _, grid in office_grids(range(2)):
+        free = np.argwhere(~grid.occupied)
+        for r, c in free[rng.integers(len(free), size=2)]:
+            src = grid.center_of(int(r), int(c))
+            field = cache.field(grid, src)
+            for r2, c2 in free[rng.integers(len(free), size=10)]:
+                x, y = grid.center_of(int(r2), int(c2))
+                start = (x + rng.uniform(-0.2, 0.2), y + rng.uniform(-0.2, 0.2))
+                assert descend(field, grid, start, src) == descend_cell_by_cell(field, grid, start, src)
+    unreachable = np.full(grid.shape, np.inf)
+    assert descend(unreachable, grid, start, src) is None
