@@ -24,10 +24,17 @@ def descend(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point)
     tie) while it is lower than the cell itself. Diagonal steps that would cut a wall corner
     are not taken, so every step is free.
     """
+    found = _descent(field, grid, start)
+    return None if found is None else _points(grid, start, found[0], target)
+
+
+def _descent(field: np.ndarray, grid: OccupancyGrid, start: Point) -> tuple[list[int], dict] | None:
+    """The cells (flat indices) of the descent from `start`, and the field's memo of path
+    tails (see `plan_path`)."""
     row, col = grid.cell_of(*start)
     if not grid.in_bounds(row, col) or not math.isfinite(field[row, col]):
         return None
-    nxt = _downhill(field, grid)
+    nxt, tails = _downhill(field, grid)
     ny, nx = field.shape
     steps = []
     i = row * nx + col
@@ -36,25 +43,32 @@ def descend(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point)
         if i < 0:
             break
         steps.append(i)
-    rows, cols = np.divmod(np.asarray(steps, dtype=np.int64), nx)
+    return steps, tails
+
+
+def _points(grid: OccupancyGrid, start: Point, steps: list[int], target: Point) -> list[Point]:
+    rows, cols = np.divmod(np.asarray(steps, dtype=np.int64), grid.shape[1])
     xs = grid.origin[0] + (cols + 0.5) * grid.resolution  # `center_of`, to the last bit
     ys = grid.origin[1] + (rows + 0.5) * grid.resolution
     cells = list(zip(xs.tolist(), ys.tolist(), strict=True))
     return [(float(start[0]), float(start[1])), *cells, (float(target[0]), float(target[1]))]
 
 
-_downhill_cache: OrderedDict[tuple, tuple[np.ndarray, array]] = OrderedDict()
+_downhill_cache: OrderedDict[tuple, tuple[np.ndarray, array, dict]] = OrderedDict()
+_TAILS = 4096  # path tails kept per field
 
 
-def _downhill(field: np.ndarray, grid: OccupancyGrid) -> array:
+def _downhill(field: np.ndarray, grid: OccupancyGrid) -> tuple[array, dict]:
     """Every cell's next cell down the field (flat index; -1 at a minimum), for the whole
-    field at once: a field is descended from many starts while its map holds (kept for the
-    read-only fields of a `FieldCache`, by identity)."""
+    field at once, and a memo of path tails: a field is descended from many starts while its
+    map holds (both kept for the read-only fields of a `FieldCache`, by identity)."""
     key = (id(field), grid.digest)
     hit = _downhill_cache.get(key)
     if hit is not None and hit[0] is field:
         _downhill_cache.move_to_end(key)
-        return hit[1]
+        if len(hit[2]) > _TAILS:
+            hit[2].clear()
+        return hit[1], hit[2]
     ny, nx = field.shape
     occ = np.ones((ny + 2, nx + 2), dtype=bool)
     occ[1:-1, 1:-1] = grid.occupied
@@ -71,24 +85,35 @@ def _downhill(field: np.ndarray, grid: OccupancyGrid) -> array:
     steps = np.array([dr * nx + dc for dr, dc in _NEIGHBOURS])
     nxt = np.where(down, np.arange(ny * nx).reshape(ny, nx) + steps[best], -1)
     nxt = array("i", nxt.astype(np.int32).ravel().tobytes())  # compact, and read as Python ints
+    tails: dict = {}
     if not field.flags.writeable:
-        _downhill_cache[key] = (field, nxt)
+        _downhill_cache[key] = (field, nxt, tails)
         while len(_downhill_cache) > 16:
             _downhill_cache.popitem(last=False)
-    return nxt
+    return nxt, tails
 
 
-def shortcut(grid: OccupancyGrid, pts: list[Point]) -> list[Point]:
+def shortcut(grid: OccupancyGrid, pts: list[Point], cells=None, tails=None) -> list[Point]:
     """Greedy string pulling: from each kept vertex jump to a far vertex still in sight.
 
     The reach is found by galloping then bisection, so a path of n cells costs O(log n)
-    line-of-sight checks per kept vertex instead of O(n).
+    line-of-sight checks per kept vertex instead of O(n). What follows a kept vertex
+    depends on the points from it on alone: with `cells` (a key per point; None for the
+    first and last) and `tails` (key -> the kept vertices from that point on), a vertex
+    already pulled from is not pulled from again.
     """
     if len(pts) <= 2:
         return list(pts)
     out = [pts[0]]
+    kept = []  # (place in out, key) of the vertices pulled from here
     i, last = 0, len(pts) - 1
     while i < last:
+        if tails is not None and i > 0:
+            rest = tails.get(cells[i])
+            if rest is not None:
+                out[-1:] = rest
+                break
+            kept.append((len(out) - 1, cells[i]))
         step, ok = 1, i + 1
         while i + step <= last and line_of_sight(grid, pts[i], pts[i + step]):
             ok = i + step
@@ -103,6 +128,8 @@ def shortcut(grid: OccupancyGrid, pts: list[Point]) -> list[Point]:
                 hi = mid
         i = lo
         out.append(pts[i])
+    for place, key in kept:
+        tails[key] = tuple(out[place:])
     return _dedupe(out)
 
 
@@ -117,8 +144,16 @@ def _dedupe(pts: list[Point]) -> list[Point]:
 
 
 def plan_path(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point) -> list[Point] | None:
-    pts = descend(field, grid, start, target)
-    return None if pts is None else shortcut(grid, pts)
+    """The descent from `start`, string-pulled. Descents from nearby starts merge into the
+    same cells, and from a shared cell on the pulled path is the same: it is kept per field
+    (by cell and target) and read instead of pulled again."""
+    found = _descent(field, grid, start)
+    if found is None:
+        return None
+    steps, tails = found
+    target = (float(target[0]), float(target[1]))
+    keys = [None, *((target, c) for c in steps), None]
+    return shortcut(grid, _points(grid, start, steps, target), keys, tails)
 
 
 def point_at(path: list[Point], s: float) -> Point:

@@ -20,7 +20,7 @@ from agent.chain import (
     plan_chain,
 )
 from agent.fields import FieldCache, distance_field, value_at
-from agent.paths import descend, plan_path
+from agent.paths import descend, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
@@ -247,7 +247,7 @@ def descend_cell_by_cell(field, grid, start, target):
     return [*pts, (float(target[0]), float(target[1]))]
 
 
-def test_descent_is_the_cell_by_cell_steepest_descent_to_the_last_bit():
+def test_descent_and_path_are_the_cell_by_cell_ones_to_the_last_bit():
     rng = np.random.default_rng(5)
     cache = FieldCache()
     for _, grid in office_grids(range(2)):
@@ -255,9 +255,12 @@ def test_descent_is_the_cell_by_cell_steepest_descent_to_the_last_bit():
         for r, c in free[rng.integers(len(free), size=2)]:
             src = grid.center_of(int(r), int(c))
             field = cache.field(grid, src)
-            for r2, c2 in free[rng.integers(len(free), size=10)]:
+            for r2, c2 in free[rng.integers(len(free), size=30)]:
                 x, y = grid.center_of(int(r2), int(c2))
                 start = (x + rng.uniform(-0.2, 0.2), y + rng.uniform(-0.2, 0.2))
-                assert descend(field, grid, start, src) == descend_cell_by_cell(field, grid, start, src)
+                cells = descend_cell_by_cell(field, grid, start, src)
+                assert descend(field, grid, start, src) == cells
+                # paths from starts whose descents merge share their pulled tails: the same
+                assert plan_path(field, grid, start, src) == shortcut(grid, cells)
     unreachable = np.full(grid.shape, np.inf)
     assert descend(unreachable, grid, start, src) is None
