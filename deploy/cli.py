@@ -76,7 +76,7 @@ def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-cycle-fix",
         action="store_true",
-        help="pred: let two groups intercept each other forever, as in the paper",
+        help="pred: turn the cycle fix off (one group keeps its chain once a cycle is seen)",
     )
 
 

@@ -24,7 +24,7 @@ class Mission:
     # where the building plan has doors (x, y, w, h): a door the prior shows closed may have
     # opened, so a team does not give up on a chain before it has looked at them
     doors: tuple[tuple[float, float, float, float], ...] = ()
-    cycle_fix: bool = True  # Pred: break mutual interception (off reproduces the paper's cycles)
+    cycle_fix: bool = True  # Pred: on a detected cycle, one group keeps its chain (paper Sect. 5)
 
     @property
     def n_agents(self) -> int:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -50,17 +52,35 @@ def test_pred_intercepts_the_group_that_heads_the_wrong_way_and_forms_one_chain(
     assert len(r.chain) >= 4 and r.chain[-1].x == pytest.approx(115, abs=0.5)
 
 
-@pytest.mark.xfail(
-    reason="since interceptions end only once the news is known delivered and groups remember "
-    "a link for GROUP_MEMORY ticks, this scene no longer cycles without the fix; the paper's "
-    "failure mode needs a scene of its own",
-    strict=False,
-)
-def test_without_the_cycle_fix_pred_cycles_as_in_the_paper():
+def test_without_the_cycle_fix_the_fig2_scene_still_forms_one_chain():
+    """The paper's cycle (two agents sent to meet each other, swapping places for ever) does
+    not arise here even without the fix: an agent that does not find its target where it
+    looked counts it missed, and goes after it again only on news of it."""
     fixed = run_trial(fig2_config("pred", time_limit=120.0), scenario=fig2_scene())
-    cycling = run_trial(fig2_config("pred", time_limit=120.0, cycle_fix=False), scenario=fig2_scene())
-    assert fixed.status == "success"
-    assert cycling.status == "timeout" and cycling.distance_m > 2 * fixed.distance_m
+    unfixed = run_trial(fig2_config("pred", time_limit=120.0, cycle_fix=False), scenario=fig2_scene())
+    assert fixed.status == unfixed.status == "success"
+
+
+def test_the_cycle_fix_leaves_the_chase_to_the_group_with_the_smaller_leader():
+    """A cycle is detected when one of the other group was missed where we went to meet it;
+    then the group whose leader has the larger id stops intercepting it and keeps its chain
+    for the other to come to (the paper's proposal, end of Sect. 5)."""
+    from agent.brain import Brain
+
+    mission = Mission(
+        OccupancyGrid(boxed(20, 40), 0.5), (2, 4), (16, 4), ((4, 4), (6, 4), (14, 4)),
+        TeamConfig(n_agents=3), 0.2, "pred",
+    )  # fmt: skip
+    leader_of = {0: 0, 1: 0, 2: 2}  # groups {0, 1} and {2}
+    late = Brain(2, mission)
+    assert not late.strategy.cycling(1, leader_of, {2})  # nobody missed: no cycle
+    late.node.missed[0] = late.node.poses[0][2] + 1.0  # 0 looked for after its last news, missed
+    assert late.strategy.cycling(1, leader_of, {2})  # a cycle: group {2} keeps its chain
+    early = Brain(0, mission)
+    early.node.missed[2] = early.node.poses[2][2] + 1.0
+    assert not early.strategy.cycling(2, leader_of, {0, 1})  # the smaller leader's group goes on
+    assert late.strategy.cycle_fix
+    assert not Brain(2, replace(mission, cycle_fix=False)).strategy.cycle_fix  # --no-cycle-fix
 
 
 def test_search_gathers_the_split_team_then_forms_the_chain():
