@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from array import array
 from collections import OrderedDict
 
 import numpy as np
@@ -30,19 +29,37 @@ def descend(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point)
 
 def _descent(field: np.ndarray, grid: OccupancyGrid, start: Point) -> tuple[list[int], dict] | None:
     """The cells (flat indices) of the descent from `start`, and the field's memo of path
-    tails (see `plan_path`)."""
+    tails (see `plan_path`). The descent from a cell is always the same, so one that meets a
+    cell an earlier descent of the field went through takes that one's cells from there on."""
     row, col = grid.cell_of(*start)
     if not grid.in_bounds(row, col) or not math.isfinite(field[row, col]):
         return None
-    nxt, tails = _downhill(field, grid)
+    memo = _memo(field, grid)
+    through, tails = memo if memo is not None else ({}, {})
     ny, nx = field.shape
-    steps = []
-    i = row * nx + col
+    occ = grid.occupied
+    steps: list[int] = []
     for _ in range(ny * nx):
-        i = nxt[i]
-        if i < 0:
+        here = row * nx + col
+        known = through.get(here)
+        if known is not None:
+            earlier, k = known
+            steps += earlier[k + 1 :]
             break
-        steps.append(i)
+        through[here] = (steps, len(steps) - 1)  # where it is in this descent (-1: the start)
+        best, best_rc = field[row, col], None
+        for dr, dc in _NEIGHBOURS:
+            r, c = row + dr, col + dc
+            if not (0 <= r < ny and 0 <= c < nx) or occ[r, c]:
+                continue
+            if dr and dc and (occ[row + dr, col] or occ[row, col + dc]):
+                continue
+            if field[r, c] < best:
+                best, best_rc = field[r, c], (r, c)
+        if best_rc is None:
+            break
+        row, col = best_rc
+        steps.append(row * nx + col)
     return steps, tails
 
 
@@ -54,43 +71,27 @@ def _points(grid: OccupancyGrid, start: Point, steps: list[int], target: Point) 
     return [(float(start[0]), float(start[1])), *cells, (float(target[0]), float(target[1]))]
 
 
-_downhill_cache: OrderedDict[tuple, tuple[np.ndarray, array, dict]] = OrderedDict()
-_TAILS = 4096  # path tails kept per field
+_memos: OrderedDict[tuple, tuple[np.ndarray, dict, dict]] = OrderedDict()
+_MEMO_CELLS = 20000  # cells remembered per field before it starts afresh
 
 
-def _downhill(field: np.ndarray, grid: OccupancyGrid) -> tuple[array, dict]:
-    """Every cell's next cell down the field (flat index; -1 at a minimum), for the whole
-    field at once, and a memo of path tails: a field is descended from many starts while its
-    map holds (both kept for the read-only fields of a `FieldCache`, by identity)."""
+def _memo(field: np.ndarray, grid: OccupancyGrid) -> tuple[dict, dict] | None:
+    """A field's memo of descents (cell -> the descent through it and where) and of pulled
+    tails, for the read-only fields of a `FieldCache` (by identity): a field is descended
+    from many starts while its map holds, and the descents soon merge."""
+    if field.flags.writeable:
+        return None
     key = (id(field), grid.digest)
-    hit = _downhill_cache.get(key)
-    if hit is not None and hit[0] is field:
-        _downhill_cache.move_to_end(key)
-        if len(hit[2]) > _TAILS:
-            hit[2].clear()
-        return hit[1], hit[2]
-    ny, nx = field.shape
-    occ = np.ones((ny + 2, nx + 2), dtype=bool)
-    occ[1:-1, 1:-1] = grid.occupied
-    val = np.full((ny + 2, nx + 2), np.inf)
-    val[1:-1, 1:-1] = field
-    cand = np.empty((len(_NEIGHBOURS), ny, nx))
-    for k, (dr, dc) in enumerate(_NEIGHBOURS):
-        blocked = occ[1 + dr : 1 + dr + ny, 1 + dc : 1 + dc + nx]
-        if dr and dc:
-            blocked = blocked | occ[1 + dr : 1 + dr + ny, 1:-1] | occ[1:-1, 1 + dc : 1 + dc + nx]
-        cand[k] = np.where(blocked, np.inf, val[1 + dr : 1 + dr + ny, 1 + dc : 1 + dc + nx])
-    best = np.argmin(cand, axis=0)  # the first of equal minima, as the scan in order takes
-    down = np.take_along_axis(cand, best[None], axis=0)[0] < field
-    steps = np.array([dr * nx + dc for dr, dc in _NEIGHBOURS])
-    nxt = np.where(down, np.arange(ny * nx).reshape(ny, nx) + steps[best], -1)
-    nxt = array("i", nxt.astype(np.int32).ravel().tobytes())  # compact, and read as Python ints
-    tails: dict = {}
-    if not field.flags.writeable:
-        _downhill_cache[key] = (field, nxt, tails)
-        while len(_downhill_cache) > 16:
-            _downhill_cache.popitem(last=False)
-    return nxt, tails
+    hit = _memos.get(key)
+    if hit is None or hit[0] is not field:
+        hit = _memos[key] = (field, {}, {})
+        while len(_memos) > 16:
+            _memos.popitem(last=False)
+    _memos.move_to_end(key)
+    if len(hit[1]) > _MEMO_CELLS or len(hit[2]) > _MEMO_CELLS:
+        hit[1].clear()
+        hit[2].clear()
+    return hit[1], hit[2]
 
 
 def shortcut(grid: OccupancyGrid, pts: list[Point], cells=None, tails=None) -> list[Point]:
