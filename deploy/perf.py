@@ -31,6 +31,9 @@ import numpy as np
 from protocol.config import RunConfig
 
 PERF_SEED = 8  # a trial where the team splits and Pred re-forms the chain (README's first run)
+# Pred's planning steps are timed in a trial that replans: in trial 8 the team keeps its
+# deployment plan (the news leaves that chain standing), so no step is taken at all
+STEP_SEEDS = (3,)  # starts in 3 groups; 417 ticks
 
 
 def stats_ms(times_s: list[float]) -> dict:
@@ -178,8 +181,11 @@ def pred_steps(groups: tuple[int, ...] = (2, 3, 5), repeats: int = 5, seed: int 
 
 
 # -- inside in-process trials ---------------------------------------------------------------
-def inprocess(seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0) -> dict:
-    """Pred's planning step by groups, lidar and belief per tick, ticks per second, radio payload.
+def inprocess(
+    seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0, step_seeds: tuple[int, ...] = STEP_SEEDS
+) -> dict:
+    """Pred's planning step by groups, lidar and belief per tick (in the trials of `seeds` and
+    `step_seeds`); ticks per second and radio payload (of `seeds`).
 
     The wrappers add a timer call to each wrapped call: the ticks per second come from runs of
     their own, without them."""
@@ -211,6 +217,9 @@ def inprocess(seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0) 
                 run_trial(RunConfig(seed=seed, strategy="pred", time_limit=time_limit))
         finally:
             Brain.step = original_step
+        for seed in step_seeds:
+            if seed not in seeds:
+                run_trial(RunConfig(seed=seed, strategy="pred", time_limit=time_limit))
     by_groups = defaultdict(list)
     for groups, dt in steps:
         by_groups[groups].append(dt)
@@ -220,6 +229,7 @@ def inprocess(seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0) 
         rate[strategy] = {"ticks": r.ticks, "wall_s": r.wall_s, "ticks_per_s": r.ticks / r.wall_s}
     return {
         "seeds": list(seeds),
+        "step_seeds": sorted({*seeds, *step_seeds}),
         "pred_step_by_groups": {str(g): stats_ms(by_groups[g]) for g in sorted(by_groups)},
         "world_lidar_per_tick": stats_ms(lidar),
         "belief_update_per_agent_tick": stats_ms(beliefs),
@@ -354,7 +364,7 @@ def perf(repeats: int = 30, seeds: tuple[int, ...] = (PERF_SEED,), time_limit: f
     out["kernels"] = kernels(repeats)
     say("pred planning steps at 2, 3 and 5 groups")
     out["pred_step"] = pred_steps(repeats=max(3, repeats // 3))
-    say(f"in-process trials (seeds {', '.join(map(str, seeds))})")
+    say(f"in-process trials (seeds {', '.join(map(str, sorted({*seeds, *STEP_SEEDS})))})")
     out["inprocess"] = inprocess(seeds, time_limit)
     if distributed_run:
         say("a distributed run (router, world, radio, base, agents as processes)")

@@ -60,6 +60,7 @@ def test_bench_perf_json_has_every_figure():
     ticks = round(3 / RunConfig().dt)
     assert i["ticks_per_s"]["full"]["ticks"] == i["ticks_per_s"]["pred"]["ticks"] == ticks
     assert i["radio_payload_per_agent_tick"]["bytes_mean"] > 0
+    assert sum(s["n"] for s in i["pred_step_by_groups"].values()) > 0  # some step was timed
     assert d["ticks"] > 1 and d["ticks_per_s"] > 0
     assert all(d["bus_bytes_per_agent_tick"][kind] > 0 for kind in ("tx", "rx", "obs"))
     assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent"}
