@@ -380,14 +380,22 @@ def table_text(p: dict) -> str:
     """The figures as a table: median / p90 where a figure is a distribution."""
     m, k, i = p["machine"], p["kernels"], p["inprocess"]
     sc = k["scene"]
+    field = k["distance_field"]["median_ms"]
+
+    def cold(s: dict) -> str:
+        """A cold figure is mostly fields, and the VM's speed varies by hours: in fields too."""
+        if not field or s["median_ms"] is None:
+            return _ms(s)
+        return f"{_ms(s)}  ({s['median_ms'] / field:.1f} fields)"
+
     rows = [
         ("machine", f"{m['machine']}, {m['cpus']} CPUs, Python {m['python']}"),
         (f"distance field, {sc['cells'][0]} x {sc['cells'][1]} cells (ms)", _ms(k["distance_field"])),
-        (f"Alg. 1 plan, {sc['agents']} agents, {sc['goals']} goals, cold (ms)", _ms(k["alg1_cold"])),
+        (f"Alg. 1 plan, {sc['agents']} agents, {sc['goals']} goals, cold (ms)", cold(k["alg1_cold"])),
         ("Alg. 1 plan, warm: same map, agents moved (ms)", _ms(k["alg1_warm"])),
     ]
     for g, s in p["pred_step"].items():
-        rows.append((f"pred planning step, {g} groups, cold (ms)", _ms(s["cold"])))
+        rows.append((f"pred planning step, {g} groups, cold (ms)", cold(s["cold"])))
         rows.append((f"pred planning step, {g} groups, warm (ms)", _ms(s["warm"])))
     for g, s in i["pred_step_by_groups"].items():
         rows.append((f"pred planning step in a trial, {g} groups (ms; {s['n']} steps)", _ms(s)))

@@ -64,6 +64,9 @@ def test_bench_perf_json_has_every_figure():
     assert d["ticks"] > 1 and d["ticks_per_s"] > 0
     assert all(d["bus_bytes_per_agent_tick"][kind] > 0 for kind in ("tx", "rx", "obs"))
     assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent"}
+    # the table gives a cold figure in fields as well: the VM's speed varies by the hour
+    fields = k["alg1_cold"]["median_ms"] / k["distance_field"]["median_ms"]
+    assert f"({fields:.1f} fields)" in perf.table_text(out)
 
 
 @pytest.mark.parametrize(
