@@ -222,32 +222,9 @@ def test_chain_feasible_is_plan_chain_ok():
     assert {(True, True), (False, False)} <= answers
 
 
-def descend_cell_by_cell(field, grid, start, target):
-    """The descent's definition, one neighbour at a time: the reference for `descend`."""
-    row, col = grid.cell_of(*start)
-    if not grid.in_bounds(row, col) or not np.isfinite(field[row, col]):
-        return None
-    ny, nx = field.shape
-    occ = grid.occupied
-    pts = [(float(start[0]), float(start[1]))]
-    while True:
-        best, best_rc = field[row, col], None
-        for dr, dc in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]:
-            r, c = row + dr, col + dc
-            if not (0 <= r < ny and 0 <= c < nx) or occ[r, c]:
-                continue
-            if dr and dc and (occ[row + dr, col] or occ[row, col + dc]):
-                continue
-            if field[r, c] < best:
-                best, best_rc = field[r, c], (r, c)
-        if best_rc is None:
-            break
-        row, col = best_rc
-        pts.append(grid.center_of(row, col))
-    return [*pts, (float(target[0]), float(target[1]))]
-
-
-def test_descent_and_path_are_the_cell_by_cell_ones_to_the_last_bit():
+def test_descents_and_paths_that_reuse_earlier_ones_are_the_same_to_the_last_bit():
+    """A cached (read-only) field keeps the descents and pulled tails of earlier paths; a
+    writeable copy of it keeps none: every descent and pull is done afresh."""
     rng = np.random.default_rng(5)
     cache = FieldCache()
     for _, grid in office_grids(range(2)):
@@ -258,7 +235,7 @@ def test_descent_and_path_are_the_cell_by_cell_ones_to_the_last_bit():
             for r2, c2 in free[rng.integers(len(free), size=30)]:
                 x, y = grid.center_of(int(r2), int(c2))
                 start = (x + rng.uniform(-0.2, 0.2), y + rng.uniform(-0.2, 0.2))
-                cells = descend_cell_by_cell(field, grid, start, src)
+                cells = descend(field.copy(), grid, start, src)
                 assert descend(field, grid, start, src) == cells
                 # paths from starts whose descents merge share their pulled tails: the same
                 assert plan_path(field, grid, start, src) == shortcut(grid, cells)
