@@ -13,10 +13,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 
-from agent.fields import FieldCache, value_at, values_at
+from agent.fields import FieldCache, regions, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
@@ -311,14 +310,11 @@ def chain_feasible(
 def one_region(grid: OccupancyGrid, points: Sequence[Point], cache: FieldCache) -> bool:
     """Whether the points are free and in one 4-connected free region of the grid: the
     region a field's march from any of them reaches, so a path joins every two of them."""
-    key = ("regions", grid.digest)
-    regions = cache.extra.get(key)
-    if regions is None:
-        regions = cache.extra[key] = ndimage.label(~grid.occupied)[0]  # 4-connected; 0: occupied
+    labels = regions(grid, cache)
     found = set()
     for p in points:
         row, col = grid.cell_of(*p)
-        found.add(int(regions[row, col]) if grid.in_bounds(row, col) else 0)
+        found.add(int(labels[row, col]) if grid.in_bounds(row, col) else 0)
     return len(found) == 1 and 0 not in found
 
 

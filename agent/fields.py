@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 import skfmm
+from scipy import ndimage
 
 from protocol.grid import OccupancyGrid
 
@@ -29,6 +30,22 @@ def _centres(shape: tuple[int, int], resolution: float, origin: tuple[float, flo
 _WINDOW = 3  # cells around the source where the seed's signed distance is written exactly
 
 
+def _seed(grid: OccupancyGrid, source: tuple[float, float]):
+    """The seed circle round `source`: its radius (m), the window of cells round the source
+    cell, and the signed distance of the window's cell centres to the circle."""
+    row, col = grid.cell_of(*source)
+    ny, nx = grid.shape
+    res = grid.resolution
+    r0 = SEED_RADIUS_CELLS * res
+    win = (
+        slice(max(row - _WINDOW, 0), min(row + _WINDOW + 1, ny)),
+        slice(max(col - _WINDOW, 0), min(col + _WINDOW + 1, nx)),
+    )
+    xs, ys = _centres(grid.shape, res, grid.origin)
+    local = np.hypot(xs[:, win[1]] - source[0], ys[win[0], :] - source[1]) - r0
+    return r0, win, local
+
+
 def distance_field(
     grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
 ) -> np.ndarray:
@@ -40,17 +57,12 @@ def distance_field(
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
         return np.full(grid.shape, np.inf)
-    ny, nx = grid.shape
     res = grid.resolution
-    r0 = SEED_RADIUS_CELLS * res
+    r0, win, local = _seed(grid, source)
     # the march only reads phi's sign, and its values next to the zero level set: write the
     # exact signed distance near the seed and a positive constant everywhere else
     phi = np.full(grid.shape, 1.0)
-    r_lo, r_hi = max(row - _WINDOW, 0), min(row + _WINDOW + 1, ny)
-    c_lo, c_hi = max(col - _WINDOW, 0), min(col + _WINDOW + 1, nx)
-    xs, ys = _centres(grid.shape, res, grid.origin)
-    local = np.hypot(xs[:, c_lo:c_hi] - source[0], ys[r_lo:r_hi, :] - source[1]) - r0
-    phi[r_lo:r_hi, c_lo:c_hi] = np.minimum(local, 1.0)
+    phi[win] = np.minimum(local, 1.0)
     narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * res  # 0: no band
     try:
         d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=res, narrow=narrow)
@@ -60,10 +72,37 @@ def distance_field(
         return field
     field = np.where(np.ma.getmaskarray(d) | grid.occupied, np.inf, np.ma.getdata(d) + r0)
     # seed cells: the exact Euclidean distance is known
-    win = field[r_lo:r_hi, c_lo:c_hi]
-    inside = (local < 0) & ~grid.occupied[r_lo:r_hi, c_lo:c_hi]
-    win[inside] = local[inside] + r0
+    inside = (local < 0) & ~grid.occupied[win]
+    field[win][inside] = local[inside] + r0
     return field
+
+
+def regions(grid: OccupancyGrid, cache: FieldCache) -> np.ndarray:
+    """The 4-connected free regions of the grid, labelled (0: occupied), kept per map: the
+    march moves between 4-neighbours, so a field is finite exactly on the regions of its
+    seed cells."""
+    key = ("regions", grid.digest)
+    labels = cache.extra.get(key)
+    if labels is None:
+        labels = cache.extra[key] = ndimage.label(~grid.occupied)[0]
+    return labels
+
+
+def reach(grid: OccupancyGrid, source: tuple[float, float], cache: FieldCache) -> np.ndarray:
+    """Where `distance_field(grid, source)` is finite, without the march: the regions of
+    the seed's free cells (the circle can cross a corner into a diagonal cell), or the
+    source cell alone where those regions hold no cell outside the seed to march into."""
+    row, col = grid.cell_of(*source)
+    if grid.is_occupied_cell(row, col):
+        return np.zeros(grid.shape, dtype=bool)
+    _, win, local = _seed(grid, source)
+    labels = regions(grid, cache)
+    seeded = np.unique(labels[win][local < 0])
+    out = np.isin(labels, seeded[seeded > 0])
+    if out.sum() == np.count_nonzero((local < 0) & ~grid.occupied[win]):
+        out[:] = False
+        out[row, col] = True
+    return out
 
 
 def value_at(field: np.ndarray, grid: OccupancyGrid, point: tuple[float, float]) -> float:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from agent.fields import distance_field, value_at
+from agent.fields import distance_field, reach
 from agent.motion import PathFollower
 from agent.paths import plan_path
 from protocol.grid import OccupancyGrid
@@ -28,7 +28,6 @@ class TrappedRoutine:
     def reset(self) -> None:
         self._key: tuple | None = None
         self._region: np.ndarray | None = None
-        self._field: np.ndarray | None = None
         self.seen: np.ndarray | None = None
         self.viewpoint: tuple[float, float] | None = None
         self.follower: PathFollower | None = None
@@ -38,14 +37,13 @@ class TrappedRoutine:
         b = self.brain
         key = (grid.digest, tuple(sorted(b.node.flags.items())))
         if self._key != key or self._region is None or not self._region[grid.cell_of(*b.pose)]:
-            self._field = distance_field(grid, b.pose)
-            self._region = np.isfinite(self._field)
+            self._region = reach(grid, b.pose, b.cache)
             self._key = key
         m, node = b.mission, b.node
         targets = [m.base] + [
             node.position(a) for a in range(m.n_agents) if a != b.me and node.flags.get(a) != "trapped"
         ]
-        return not any(math.isfinite(value_at(self._field, grid, p)) for p in targets)
+        return not any(_inside(self._region, grid, p) for p in targets)
 
     def step(self, grid: OccupancyGrid) -> tuple[tuple[float, float], str]:
         """(waypoint, status): status is 'free' (not enclosed), 'touring' or 'trapped'."""
@@ -119,3 +117,8 @@ def _cell_mask(grid: OccupancyGrid, p) -> np.ndarray:
     if grid.in_bounds(r, c):
         mask[r, c] = True
     return mask
+
+
+def _inside(mask: np.ndarray, grid: OccupancyGrid, p) -> bool:
+    r, c = grid.cell_of(*p)
+    return bool(grid.in_bounds(r, c) and mask[r, c])

@@ -19,7 +19,7 @@ from agent.chain import (
     chain_feasible,
     plan_chain,
 )
-from agent.fields import FieldCache, distance_field, value_at
+from agent.fields import FieldCache, distance_field, reach, value_at
 from agent.paths import descend, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
@@ -190,6 +190,30 @@ def test_a_field_within_a_distance_is_the_whole_field_up_to_it_bit_for_bit(withi
             finite = np.isfinite(part)
             assert np.array_equal(part[finite], whole[finite])  # nothing made up beyond
             assert np.isinf(part[whole > within + 2.0]).all()  # and the march stopped
+
+
+def test_reach_is_where_the_field_is_finite():
+    """Random walls with diagonal gaps (where the seed circle crosses a corner), walled-in
+    and in-wall sources, and the office maps: the regions give the march's reach exactly."""
+    rng = np.random.default_rng(11)
+    grids = [grid for _, grid in office_grids(range(1))]
+    for _ in range(6):
+        occ = rng.random((30, 30)) < 0.45
+        occ[10, 10], occ[9:12, 9:12][[0, 1, 1, 2], [1, 0, 2, 1]] = False, True  # a shut cell
+        grids.append(OccupancyGrid(occ, 0.5))
+    kinds = set()
+    for grid in grids:
+        cells = np.argwhere(np.ones(grid.shape, dtype=bool))
+        picks = [(10, 10)] + [tuple(rc) for rc in cells[rng.integers(len(cells), size=40)]]
+        for r, c in picks:
+            x, y = grid.center_of(int(r), int(c))
+            for dx, dy in [(0.0, 0.0), (0.24, 0.24), (-0.249, 0.249), (0.2, -0.1)]:
+                src = (x + dx, y + dy)
+                finite = np.isfinite(distance_field(grid, src))
+                got = reach(grid, src, FieldCache())
+                assert np.array_equal(got, finite), src
+                kinds.add(int(finite.sum()) if finite.sum() < 2 else 2)
+    assert kinds == {0, 1, 2}  # in a wall, shut in a cell of its own, and free
 
 
 def test_field_cache_answers_within_from_the_whole_field_when_it_has_it():
