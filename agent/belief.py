@@ -152,7 +152,9 @@ class Belief:
     def confirm(self, x: float, y: float, ranges: np.ndarray, range_max: float, t: float, me: int):
         """Records for the watched cells a scan saw, whatever the belief says of them.
 
-        Only the beams pointing at a watched cell in range are examined."""
+        Only the beams pointing at a watched cell in range, and reaching it, are examined:
+        every point of a cell is within res / sqrt(2) of its centre, so a beam that stops
+        more than res short of the centre never enters it."""
         if not self._watch_cells.size:
             return []
         cells = self._watch_cells
@@ -173,11 +175,15 @@ class Belief:
         inc = angle_increment(n)
         centre = np.rint((np.arctan2(cy[near], cx[near]) - angle_min(n)) / inc).astype(np.int64)
         half = np.ceil(res / np.maximum(d[near], res) / inc).astype(np.int64) + 1
+        # every (cell, beam) pair at once: beams centre - half .. centre + half of each cell
+        reps = 2 * half + 1
+        first = np.repeat(np.cumsum(reps) - reps, reps)
+        beam = (np.repeat(centre - half, reps) + np.arange(int(reps.sum())) - first) % n
+        reaches = np.asarray(ranges, dtype=np.float64)[beam] >= np.repeat(d[near] - res, reps)
         beams = np.zeros(n, dtype=bool)
-        for k in range(int(half.max()) + 1):
-            sel = centre[half >= k]
-            beams[(sel + k) % n] = True
-            beams[(sel - k) % n] = True
+        beams[beam[reaches]] = True
+        if not beams.any():
+            return []
         (fr, fc), (hr, hc) = seen_cells(g, x, y, ranges, range_max, beams)
         w = self._watch
         recs: list[CellRecord] = []

@@ -116,3 +116,31 @@ def test_observe_examines_only_disagreeing_beams_yet_finds_every_difference(seed
     want = {(r, c, False) for r, c in zip(fr, fc, strict=True) if prior.occupied[r, c]}
     want |= {(r, c, True) for r, c in zip(hr, hc, strict=True) if not prior.occupied[r, c]}
     assert got == want
+
+
+def test_confirm_records_every_watched_cell_the_scan_saw():
+    """Watched cells (doors) seen in a scan are recorded whatever the belief says; only the
+    beams pointing at one and reaching it are examined, and none seen is left out."""
+    from protocol.lidar import seen_cells
+
+    found = 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        occ = rng.random((50, 50)) < 0.1
+        occ[:1, :] = occ[-1:, :] = occ[:, :1] = occ[:, -1:] = True
+        prior = OccupancyGrid(occ, 0.5)
+        truth = prior.with_occupied(prior.occupied ^ (rng.random((50, 50)) < 0.03))
+        watch = np.nonzero(rng.random((50, 50)) < 0.15)
+        x, y = rng.uniform(2, 23, size=2)
+        ranges = cast(truth, x, y, 360, 12.0)
+        got = Belief(prior, watch).confirm(x, y, ranges, 12.0, t=1.0, me=0)
+        (fr, fc), (hr, hc) = seen_cells(prior, x, y, ranges, 12.0)  # every beam
+        w = np.zeros(prior.shape, dtype=bool)
+        w[watch] = True
+        recs = []
+        for rows, cols, occupied in ((fr, fc, False), (hr, hc, True)):
+            cells = np.unique(np.stack([rows, cols], axis=1)[w[rows, cols]], axis=0)
+            recs += [(int(r), int(c), occupied, 1.0, 0) for r, c in cells]
+        assert got == Belief(prior, watch).merge(recs)
+        found += len(got)
+    assert found > 500
