@@ -32,7 +32,8 @@ _WINDOW = 3  # cells around the source where the seed's signed distance is writt
 
 def _seed(grid: OccupancyGrid, source: tuple[float, float]):
     """The seed circle round `source`: its radius (m), the window of cells round the source
-    cell, and the signed distance of the window's cell centres to the circle."""
+    cell, the signed distance of the window's cell centres to the circle, and which of the
+    window's free cells are inside it."""
     row, col = grid.cell_of(*source)
     ny, nx = grid.shape
     res = grid.resolution
@@ -43,7 +44,7 @@ def _seed(grid: OccupancyGrid, source: tuple[float, float]):
     )
     xs, ys = _centres(grid.shape, res, grid.origin)
     local = np.hypot(xs[:, win[1]] - source[0], ys[win[0], :] - source[1]) - r0
-    return r0, win, local
+    return r0, win, local, (local < 0) & ~grid.occupied[win]
 
 
 def distance_field(
@@ -58,7 +59,7 @@ def distance_field(
     if grid.is_occupied_cell(row, col):
         return np.full(grid.shape, np.inf)
     res = grid.resolution
-    r0, win, local = _seed(grid, source)
+    r0, win, local, inside = _seed(grid, source)
     # the march only reads phi's sign, and its values next to the zero level set: write the
     # exact signed distance near the seed and a positive constant everywhere else
     phi = np.full(grid.shape, 1.0)
@@ -72,7 +73,6 @@ def distance_field(
         return field
     field = np.where(np.ma.getmaskarray(d) | grid.occupied, np.inf, np.ma.getdata(d) + r0)
     # seed cells: the exact Euclidean distance is known
-    inside = (local < 0) & ~grid.occupied[win]
     field[win][inside] = local[inside] + r0
     return field
 
@@ -95,11 +95,11 @@ def reach(grid: OccupancyGrid, source: tuple[float, float], cache: FieldCache) -
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
         return np.zeros(grid.shape, dtype=bool)
-    _, win, local = _seed(grid, source)
+    _, win, local, inside = _seed(grid, source)
     labels = regions(grid, cache)
     seeded = np.unique(labels[win][local < 0])
     out = np.isin(labels, seeded[seeded > 0])
-    if out.sum() == np.count_nonzero((local < 0) & ~grid.occupied[win]):
+    if out.sum() == np.count_nonzero(inside):
         out[:] = False
         out[row, col] = True
     return out

@@ -26,7 +26,7 @@ class TrappedRoutine:
         self.reset()
 
     def reset(self) -> None:
-        self._key: tuple | None = None
+        self._key: str | None = None
         self._region: np.ndarray | None = None
         self.seen: np.ndarray | None = None
         self.viewpoint: tuple[float, float] | None = None
@@ -35,10 +35,10 @@ class TrappedRoutine:
     def enclosed(self, grid: OccupancyGrid) -> bool:
         """True when nothing worth reaching is reachable from here on `grid`."""
         b = self.brain
-        key = (grid.digest, tuple(sorted(b.node.flags.items())))
-        if self._key != key or self._region is None or not self._region[grid.cell_of(*b.pose)]:
+        # the reach depends on the map alone (the flags only pick the targets read from it)
+        if self._key != grid.digest or self._region is None or not self._region[grid.cell_of(*b.pose)]:
             self._region = reach(grid, b.pose, b.cache)
-            self._key = key
+            self._key = grid.digest
         m, node = b.mission, b.node
         targets = [m.base] + [
             node.position(a) for a in range(m.n_agents) if a != b.me and node.flags.get(a) != "trapped"
