@@ -6,6 +6,7 @@ recovers exactly the cells the world looked at, with no rounding disagreement.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -61,34 +62,65 @@ def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int, int]:
     return hit
 
 
+@lru_cache(maxsize=16)
+def _axes(n_beams: int, step: float, range_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """The template's x and y offsets apart, each contiguous: a chunk reads a plain slice."""
+    offs = _template(n_beams, step, range_max)
+    ox, oy = np.ascontiguousarray(offs[..., 0]), np.ascontiguousarray(offs[..., 1])
+    ox.setflags(write=False)
+    oy.setflags(write=False)
+    return ox, oy
+
+
 def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float) -> np.ndarray:
     """float32 ranges; inf where a beam meets nothing within range_max.
 
     Beams are advanced a chunk of samples at a time and only those still free go on, so a
     scan in a room costs a fraction of the full beams x samples array. The result is the
-    same as examining every sample with `OccupancyGrid.cells_of`.
+    same as examining every sample with `OccupancyGrid.cells_of`: the same floor((p - origin)
+    / res) to the last bit (a zero origin is not subtracted, x - 0.0 being x, and a power-of-two
+    resolution is multiplied by its inverse, which is exact).
     """
-    offs = _template(n_beams, sample_step(grid), float(range_max))
-    n_samples = offs.shape[1]
+    step = sample_step(grid)
+    ox, oy = _axes(n_beams, step, float(range_max))
+    n_samples = ox.shape[1]
     res = grid.resolution
     pad = int(np.ceil(range_max / res)) + 2
     flat, width, pad = _padded(grid, pad)
+    x0, y0 = grid.origin
+    power_of_two = math.frexp(res)[0] == 0.5
     first = np.full(n_beams, -1, dtype=np.int64)
-    live = np.arange(n_beams)
-    # the same floor((p - origin) / res) as cells_of, shifted by the pad so it stays positive
+    live = None  # every beam, by slices, until the first chunk stops some
     for s0 in range(0, n_samples, _CHUNK):
-        chunk = offs[live, s0 : s0 + _CHUNK]
-        cols = np.floor((chunk[..., 0] + x - grid.origin[0]) / res).astype(np.int64)
-        rows = np.floor((chunk[..., 1] + y - grid.origin[1]) / res).astype(np.int64)
-        hit = flat[(rows + pad) * width + (cols + pad)]
+        span = slice(s0, s0 + _CHUNK)
+        cols = ox[:, span] + x if live is None else ox[live, span] + x
+        rows = oy[:, span] + y if live is None else oy[live, span] + y
+        for v, o in ((cols, x0), (rows, y0)):
+            if o != 0.0:
+                v -= o
+            if power_of_two:
+                v *= 1.0 / res
+            else:
+                v /= res
+            np.floor(v, out=v)
+        # the flat index of the padded grid, in float: whole numbers far below 2**53 are exact
+        rows *= width
+        rows += cols
+        rows += pad * width + pad
+        hit = flat[rows.astype(np.intp)]
         got = hit.any(axis=1)
-        first[live[got]] = s0 + np.argmax(hit[got], axis=1)
-        live = live[~got]
+        stopped = np.nonzero(got)[0]
+        if live is None:
+            first[stopped] = s0 + np.argmax(hit[stopped], axis=1)
+            live = np.nonzero(~got)[0]
+        else:
+            first[live[stopped]] = s0 + np.argmax(hit[stopped], axis=1)
+            live = live[~got]
         if live.size == 0:
             break
     ranges = np.full(n_beams, np.inf, dtype=np.float32)
     found = first >= 0
-    ranges[found] = ((first[found] + 1) * sample_step(grid)).astype(np.float32)
+    ranges[found] = ((first[found] + 1) * step).astype(np.float32)
     return ranges
 
 

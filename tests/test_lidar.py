@@ -142,10 +142,12 @@ def test_ranges_agree_with_the_grid(scene):
     ranges = lidar.cast(g, x, y, n_beams, range_max).astype(np.float64)
     dirs = _beam_dirs(n_beams)
     for i, r in enumerate(ranges):
-        end = (x + dirs[i, 0] * range_max, y + dirs[i, 1] * range_max)
-        t = first_blocked(g, (x, y), end)
         if math.isinf(r):
             continue
+        # to the farther of range_max and the range: the last sample may be a hair past
+        # range_max (range_max / step is rounded with a tolerance of 1e-9)
+        reach = max(range_max, r)
+        t = first_blocked(g, (x, y), (x + dirs[i, 0] * reach, y + dirs[i, 1] * reach))
         assert r <= range_max + 1e-5
         n = int(round(r / step))  # r is float32: locate the sample by its index
         assert r == pytest.approx(n * step, abs=1e-5)
@@ -159,4 +161,32 @@ def test_ranges_agree_with_the_grid(scene):
         for k in range(1, n):
             assert not g.is_occupied_cell(*g.cell_of(*sample(k))), f"beam {i}: sample {k} inside a wall"
         # ... and the beam does cross an occupied cell no farther than that
-        assert t is not None and t * range_max <= r + 1e-6
+        assert t is not None and t * reach <= r + 1e-6
+
+
+def _cast_by_cells_of(g: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float) -> np.ndarray:
+    """The reference: every sample of every beam read with `cells_of`, the first occupied kept."""
+    offs = lidar._template(n_beams, lidar.sample_step(g), float(range_max))
+    rows, cols = g.cells_of(offs + np.array([x, y]))
+    hit = g.occupied_at(rows, cols)
+    ranges = np.full(n_beams, np.inf, dtype=np.float32)
+    got = hit.any(axis=1)
+    ranges[got] = ((np.argmax(hit[got], axis=1) + 1) * lidar.sample_step(g)).astype(np.float32)
+    return ranges
+
+
+@pytest.mark.parametrize(
+    "res, origin", [(0.5, (0.0, 0.0)), (0.1, (0.0, 0.0)), (0.3, (0.7, -1.1)), (0.25, (-3.0, 2.0))]
+)
+def test_cast_reads_every_sample_as_cells_of_does(res, origin):
+    """Bit for bit, on the fast path (zero origin, power-of-two resolution) and off it, from
+    points every 3/8 of a cell, on cell boundaries too, where a rounding difference moves a
+    sample into the next cell (x * (1 / 0.1) does, for some x, where x / 0.1 does not)."""
+    rng = np.random.default_rng(3)
+    g = OccupancyGrid(rng.random((12, 12)) < 0.3, res, origin)
+    for u in range(0, 96, 3):
+        for v in range(0, 96, 3):
+            x, y = origin[0] + u * res / 8, origin[1] + v * res / 8
+            n_beams = 720 if (u + v) % 48 == 0 else 90
+            want = _cast_by_cells_of(g, x, y, n_beams, 2.9)
+            np.testing.assert_array_equal(lidar.cast(g, x, y, n_beams, 2.9), want, err_msg=f"from {(x, y)}")

@@ -95,6 +95,7 @@ class PredStrategy(Strategy):
         self._endorsed: GroupPlan | None = None
         self._optimistic: dict[tuple, OccupancyGrid] = {}  # by grid, and the records behind it
         self._no_chain: tuple[tuple, bool] | None = None  # inputs of the conclusion test, and its answer
+        self._links: dict[tuple, bool] = {}  # links_hold by map and goals: asked every tick, rarely new
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
         self._group: tuple[int, set[int]] = (-1, set())
         self._handshake: tuple[int, float] = (-1, 0.0)  # interception target met, and until when
@@ -357,11 +358,18 @@ class PredStrategy(Strategy):
         on `grid`): every goal free, every link in range and in sight."""
         b = self.brain
         grid = b.belief.grid if grid is None else grid
-        if not all(grid.is_free(*p) for p in goals):
-            return False
-        c = b.mission.team.c_range
-        hops = [b.mission.base, *goals]
-        return all(distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in pairwise(hops))
+        key = (grid.digest, *(tuple(p) for p in goals))
+        hit = self._links.get(key)
+        if hit is None:
+            c = b.mission.team.c_range
+            hops = [b.mission.base, *goals]
+            hit = all(grid.is_free(*p) for p in goals) and all(
+                distance(p, q) <= c and line_of_sight(grid, p, q) for p, q in pairwise(hops)
+            )
+            if len(self._links) >= 256:
+                self._links.clear()
+            self._links[key] = hit
+        return hit
 
     def endorse(self, plan: GroupPlan) -> GroupPlan:
         """A leader that follows a whole-team plan (another's, or its own of some time ago)
