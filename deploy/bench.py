@@ -255,15 +255,20 @@ def write_csv(rows: Iterable[dict], path: Path) -> None:
 # ---------------------------------------------------------------- the runner
 
 
+_WORKER: dict = {}  # what a worker process keeps between its trials
+
+
 def run_one(config: RunConfig) -> tuple[str, dict | None, str]:
     """One (seed, strategy) in a worker: ("ok", row, ""), ("not-built", None, why) or ("error", row, why).
 
     Exceptions become values here, so one bad trial cannot take the pool or the benchmark down."""
-    from deploy.inproc import run_trial
+    from deploy.inproc import run_trial, team_fields
 
     start = time.perf_counter()
     try:
-        return "ok", row_of(run_trial(config)), ""
+        # the worker's fields, kept from trial to trial: those of the prior map serve every seed
+        _WORKER["fields"] = team_fields(config.team.n_agents, _WORKER.get("fields"))
+        return "ok", row_of(run_trial(config, fields=_WORKER["fields"])), ""
     except NotImplementedError as exc:
         if NOT_BUILT in str(exc):
             return "not-built", None, str(exc)

@@ -46,24 +46,36 @@ def trial_world(config: RunConfig) -> WorldMap:
     return load_map(config.map, base=tuple(config.base), goal=tuple(config.goal))
 
 
+def team_fields(n_agents: int, cache: FieldCache | None = None) -> FieldCache:
+    """One field cache for the team: the agents of a group plan on one belief, so they would
+    compute the same fields (results are the same: a field is a function of map and source).
+    A cache given is grown to the team's size and used."""
+    if cache is None:
+        return FieldCache(capacity=SHARED_FIELDS * n_agents, max_bytes=SHARED_BYTES)
+    cache.capacity = max(cache.capacity, SHARED_FIELDS * n_agents)
+    return cache
+
+
 def run_trial(
     config: RunConfig,
     scenario: Scenario | None = None,
     progress: Callable[[int, int], None] | None = None,
     trace: Trace | None = None,
     kills: Mapping[int, int] | None = None,
+    fields: FieldCache | None = None,
 ) -> TrialResult:
     """`kills` (agent -> tick) ends an agent's process at that tick, as SIGKILL does in the
-    distributed run: it stays where it stopped, its radio off, and the others go on."""
+    distributed run: it stays where it stopped, its radio off, and the others go on.
+    `fields`: a field cache to plan with (and to keep), such as one a benchmark worker keeps
+    from trial to trial; the results are the same without (a field is a function of map and
+    source), only the time differs."""
     start = time.perf_counter()
+    fields = team_fields(config.team.n_agents, fields)
     if scenario is None:
-        scenario = generate(trial_world(config), config)
+        scenario = generate(trial_world(config), config, cache=fields)
     ideal = config.strategy == "full"
     world = World(scenario, config, reveal_truth=ideal)
     mission = mission_of(scenario, config)
-    # one field cache for the team: the agents of a group plan on one belief, so they would
-    # compute the same fields (results are the same: a field is a function of map and source)
-    fields = FieldCache(capacity=SHARED_FIELDS * mission.n_agents, max_bytes=SHARED_BYTES)
     brains = {i: Brain(i, mission, fields) for i in range(mission.n_agents)}
     base = BaseStation(mission)
     air = config.radio
@@ -103,7 +115,8 @@ def run_trial(
     if trace is not None:
         trace.positions.append([world.positions[i] for i in sorted(world.positions)])
         trace.status = dict(world.status)
-    return world.result(config.seed, config.strategy, solvable(scenario, config), time.perf_counter() - start)
+    judged = solvable(scenario, config, fields)
+    return world.result(config.seed, config.strategy, judged, time.perf_counter() - start)
 
 
 def trial_world_defaults(map_name: str, base=None, goal=None):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from agent.chain import ChainPlan, plan_chain
-from agent.fields import FieldCache, distance_field
+from agent.fields import FieldCache
 from agent.paths import point_at
 from protocol.config import RunConfig
 from protocol.geometry import polyline_length
@@ -29,13 +29,16 @@ def trial_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([GENERATOR_TAG, seed]))
 
 
-def generate(world: WorldMap, config: RunConfig, seed: int | None = None) -> Scenario:
-    """A seeded trial: doors closed and opened, obstacles dropped, the team staged."""
+def generate(
+    world: WorldMap, config: RunConfig, seed: int | None = None, cache: FieldCache | None = None
+) -> Scenario:
+    """A seeded trial: doors closed and opened, obstacles dropped, the team staged. `cache`:
+    fields to plan the staging with (those of the prior map serve every seed)."""
     seed = config.seed if seed is None else seed
     rng = trial_rng(seed)
     tc = config.trial
     prior = world.prior
-    agents = _place_team(world, prior, config, rng)
+    agents = _place_team(world, prior, config, rng, cache or FieldCache())
 
     open_doors = sorted(d.name for d in world.doors if d.open)
     closed_doors = sorted(d.name for d in world.doors if not d.open)
@@ -63,16 +66,18 @@ def generate(world: WorldMap, config: RunConfig, seed: int | None = None) -> Sce
     return Scenario(world, tuple(events), tuple(agents), seed, {"placement": tc.placement})
 
 
-def _place_team(world: WorldMap, prior: OccupancyGrid, config: RunConfig, rng) -> list[tuple[float, float]]:
+def _place_team(
+    world: WorldMap, prior: OccupancyGrid, config: RunConfig, rng, cache: FieldCache
+) -> list[tuple[float, float]]:
     n = config.team.n_agents
     if config.trial.placement == "uniform":
-        reach = np.isfinite(distance_field(prior, world.base))
+        reach = np.isfinite(cache.field(prior, world.base))
         cells = np.argwhere(reach)
         picks = cells[rng.choice(len(cells), n, replace=False)]
         return [_jitter(prior, r, c, rng) for r, c in picks]
     # deployment: the team left the base along its initial plan and is caught on the way
     start = dict.fromkeys(range(n), world.base)
-    plan = plan_chain(prior, start, world.base, world.goal, config.team.c_range, vias=door_centres(world))
+    plan = plan_chain(prior, start, world.base, world.goal, config.team.c_range, cache, door_centres(world))
     if not plan.ok:
         raise TrialError(f"map {world.name!r}: no initial chain on the prior map ({plan.reason})")
     out = []
@@ -126,5 +131,5 @@ def truth_plan(scenario: Scenario, config: RunConfig, cache: FieldCache | None =
     )
 
 
-def solvable(scenario: Scenario, config: RunConfig) -> bool:
-    return truth_plan(scenario, config).ok
+def solvable(scenario: Scenario, config: RunConfig, cache: FieldCache | None = None) -> bool:
+    return truth_plan(scenario, config, cache).ok

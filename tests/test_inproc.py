@@ -49,6 +49,22 @@ def test_same_seed_gives_the_same_result():
     assert a == b
 
 
+def test_a_field_cache_kept_from_trial_to_trial_changes_no_result():
+    """A benchmark worker keeps its fields between trials: trials on one building share the
+    prior map's (the staging plan, every agent's first plans), and the results stay the same."""
+    from deploy.inproc import team_fields
+
+    kept = team_fields(7)
+    for seed, strategy in ((SOLVABLE_SEED, "pred"), (SOLVABLE_SEED + 1, "pred"), (SOLVABLE_SEED, "full")):
+        cfg = RunConfig(seed=seed, strategy=strategy)
+        before = kept.computed
+        warm = run_trial(cfg, fields=kept).model_dump(exclude={"wall_s"})
+        fresh = team_fields(7)
+        assert warm == run_trial(cfg, fields=fresh).model_dump(exclude={"wall_s"})
+        if seed != SOLVABLE_SEED or strategy != "pred":
+            assert kept.computed - before < fresh.computed  # it did serve the later trials
+
+
 def test_full_succeeds_on_a_solvable_trial_within_its_bound_and_the_chain_holds_on_the_truth(office):
     cfg = RunConfig(seed=SOLVABLE_SEED, strategy="full")
     scenario = generate(office, cfg)
