@@ -9,6 +9,8 @@ All of it merges by "newer wins", so the order in which packets arrive does not 
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 
 from agent.belief import Belief
@@ -16,6 +18,22 @@ from protocol.codec import DecodeError, decode
 from protocol.drops import Drops
 from protocol.messages import GroupPlan, Packet, PoseEntry, RxBatch
 from protocol.mission import Mission
+
+_DECODED: OrderedDict[bytes, Packet] = OrderedDict()
+_DECODED_KEPT = 256
+
+
+def decode_packet(payload: bytes) -> Packet:
+    """`decode(payload, Packet)`, once per payload in a process: the nodes of the in-process
+    run hear the same bytes from a sender, and one decode serves them all (a Packet is frozen,
+    and no node changes what it holds). Bad payloads raise each time, for each to count."""
+    pkt = _DECODED.get(payload)
+    if pkt is None:
+        pkt = decode(payload, Packet)
+        _DECODED[payload] = pkt
+        if len(_DECODED) > _DECODED_KEPT:
+            _DECODED.popitem(last=False)
+    return pkt
 
 
 class NodeState:
@@ -52,7 +70,7 @@ class NodeState:
         heard = []
         for frame in inbox.frames:
             try:
-                pkt = decode(frame.payload, Packet)
+                pkt = decode_packet(frame.payload)
             except DecodeError as exc:
                 self.drops.add(f"node {frame.src}", exc.reason)
                 continue

@@ -346,6 +346,23 @@ def test_packets_with_bad_contents_are_counted_per_source():
     assert BASE in kn.held
 
 
+def test_nodes_of_one_process_that_hear_the_same_bytes_count_and_learn_alike():
+    """One decode serves every node of a process that hears a payload: each still counts a
+    bad one, and each learns from a good one what it would have learnt alone."""
+    frames = [
+        Frame(src=1, seq=0, k=9, payload=b"\xc1"),
+        Frame(src=2, seq=0, k=9, payload=_packet(src=2, records=[(5, 5, True, 1.0, 2)])),
+    ]
+    alone = NodeState(3, MISSION)
+    alone.hear(decode(frames[1].payload, Packet))
+    nodes = [NodeState(0, MISSION), NodeState(3, MISSION)]
+    for kn in nodes:
+        assert [p.src for p in kn.hear_all(RxBatch(k=9, agent=kn.me, frames=frames))] == [2]
+        assert kn.drops.counts == {("node 1", "undecodable"): 1}
+    assert nodes[1].belief.digest == alone.belief.digest != NodeState(3, MISSION).belief.digest
+    assert nodes[1].poses == alone.poses and nodes[1].held == alone.held
+
+
 def test_a_heartbeat_counts_only_on_its_own_key():
     node = world_node()
     node._handle(Delivery("beat", KEYS.heartbeat(1), encode(VALID["beat"])), 0)  # agent 0's beat on 1's key
