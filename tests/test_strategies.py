@@ -83,6 +83,30 @@ def test_the_cycle_fix_leaves_the_chase_to_the_group_with_the_smaller_leader():
     assert not Brain(2, replace(mission, cycle_fix=False)).strategy.cycle_fix  # --no-cycle-fix
 
 
+def test_a_target_between_two_of_my_group_is_met_by_the_nearer_only():
+    """Parent of one member and child of another, an agent of another group would be sent
+    two interceptors carrying the same news: the nearer goes, the other keeps to its goal."""
+    from agent.brain import Brain
+
+    mission = Mission(
+        OccupancyGrid(boxed(20, 80), 0.5), (2, 4), (36, 4), ((4, 4), (30, 4), (20, 4), (34, 4)),
+        TeamConfig(n_agents=4), 0.2, "pred",
+    )  # fmt: skip
+    b = Brain(0, mission)
+    routes = {
+        0: [(18.0, 4.0, 2), (8.0, 4.0, -1)],  # 14 m to the point where 2 is met
+        1: [(22.0, 4.0, 2), (28.0, 4.0, -1)],  # 8 m: the nearer
+        3: [(33.0, 4.0, -1)],
+    }
+    sent = {a: list(legs) for a, legs in routes.items()}
+    b.strategy.one_interceptor_each(routes)
+    assert routes == {0: [(8.0, 4.0, -1)], 1: [(22.0, 4.0, 2), (28.0, 4.0, -1)], 3: [(33.0, 4.0, -1)]}
+    # one already on its way goes on, however far: chosen afresh, the one that left alone
+    # would be sent back whenever it comes in range of the other (trial 8, agent 3 killed)
+    b.strategy.one_interceptor_each(sent, on={(0, 2)})
+    assert sent == {0: [(18.0, 4.0, 2), (8.0, 4.0, -1)], 1: [(28.0, 4.0, -1)], 3: [(33.0, 4.0, -1)]}
+
+
 def test_search_gathers_the_split_team_then_forms_the_chain():
     r = run_trial(fig2_config("search"), scenario=fig2_scene())
     assert r.status == "success" and r.reconnection_time_s is not None

@@ -474,11 +474,31 @@ class PredStrategy(Strategy):
             goal = plan.goal_of(a)
             legs.append((goal[0], goal[1], -1))
             routes[a] = legs
+        self.one_interceptor_each(routes, on)
         self.send_spares(routes, plan, group, predicted, due, grid)
         goals = {a: plan.goal_of(a) for a in plan.assignment}
         return GroupPlan(
             leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes, goals=goals, order=order
         )
+
+    def one_interceptor_each(self, routes: dict[int, list[Leg]], on=frozenset()) -> None:
+        """A target between two members of my group in the chain order is the parent of one
+        and the child of the other: only one of them goes to meet it (the other goes to its
+        goal), as two who carry the same news need not both cross the building. One already
+        on the way (`on`: (member, target) pairs of the plan followed) goes on; else the
+        nearer goes. Choosing afresh, a member that left alone to meet the target would be
+        sent back whenever it comes in range of the other, who goes only while they are one
+        group: the two would take turns for ever."""
+        node = self.brain.node
+        by_target: dict[int, list[tuple[bool, float, int]]] = {}
+        for a, legs in routes.items():
+            for x, y, j in legs:
+                if j >= 0:
+                    near = distance(node.position(a), (x, y))
+                    by_target.setdefault(j, []).append(((a, j) not in on, near, a))
+        for j, who in by_target.items():
+            for *_, a in sorted(who)[1:]:
+                routes[a] = [leg for leg in routes[a] if leg[2] != j]
 
     def send_spares(self, routes, plan: ChainPlan, group: set[int], predicted, due, grid) -> None:
         """A spare stays where it is; but an agent of the chain in another group long overdue
