@@ -151,13 +151,13 @@ def test_runner_skips_a_strategy_not_built_once_and_keeps_error_rows():
 def test_run_one_turns_exceptions_into_values(monkeypatch):
     import deploy.inproc
 
-    def not_built(config):
+    def not_built(config, **_):
         raise NotImplementedError("strategy 'pred' is not built yet (built: full)")
 
     monkeypatch.setattr(deploy.inproc, "run_trial", not_built)
     assert run_one(RunConfig(seed=0, strategy="pred"))[0] == "not-built"
 
-    def broken(config):
+    def broken(config, **_):
         raise RuntimeError("lost\nsecond line")
 
     monkeypatch.setattr(deploy.inproc, "run_trial", broken)
