@@ -93,8 +93,9 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     live = None  # every beam, by slices, until the first chunk stops some
     for s0 in range(0, n_samples, _CHUNK):
         span = slice(s0, s0 + _CHUNK)
-        cols = ox[:, span] + x if live is None else ox[live, span] + x
-        rows = oy[:, span] + y if live is None else oy[live, span] + y
+        beams = slice(None) if live is None else live
+        cols = ox[beams, span] + x
+        rows = oy[beams, span] + y
         for v, o in ((cols, x0), (rows, y0)):
             if o != 0.0:
                 v -= o
@@ -109,13 +110,9 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         rows += pad * width + pad
         hit = flat[rows.astype(np.intp)]
         got = hit.any(axis=1)
-        stopped = np.nonzero(got)[0]
-        if live is None:
-            first[stopped] = s0 + np.argmax(hit[stopped], axis=1)
-            live = np.nonzero(~got)[0]
-        else:
-            first[live[stopped]] = s0 + np.argmax(hit[stopped], axis=1)
-            live = live[~got]
+        held = np.arange(n_beams) if live is None else live
+        first[held[got]] = s0 + np.argmax(hit[got], axis=1)
+        live = held[~got]
         if live.size == 0:
             break
     ranges = np.full(n_beams, np.inf, dtype=np.float32)
