@@ -44,18 +44,22 @@ def _sample_cells(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_m
 
 
 _CHUNK = 24  # samples per beam examined at a time: most beams end early indoors
-_padded_cache: dict[tuple, tuple[np.ndarray, int, int]] = {}
+_padded_cache: dict[tuple, tuple[np.ndarray, int]] = {}
 
 
-def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int, int]:
-    """The grid as a flat array with an occupied border `pad` cells wide: no bounds checks."""
+def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int]:
+    """The grid as a flat array, its cells first and an occupied border `pad` cells wide after
+    them on each axis: no bounds checks, and no offset either. A cell less than `pad` outside
+    the grid on the low side has a negative index, which wraps (as numpy indices do) into the
+    border of the high side: row -1 into the last row, column -1 of row r into the last
+    column of row r - 1."""
     key = (grid.digest, pad)
     hit = _padded_cache.get(key)
     if hit is None:
         ny, nx = grid.shape
-        occ = np.ones((ny + 2 * pad, nx + 2 * pad), dtype=bool)
-        occ[pad : pad + ny, pad : pad + nx] = grid.occupied
-        hit = (occ.ravel(), nx + 2 * pad, pad)
+        occ = np.ones((ny + pad, nx + pad), dtype=bool)
+        occ[:ny, :nx] = grid.occupied
+        hit = (occ.ravel(), nx + pad)
         if len(_padded_cache) > 8:
             _padded_cache.clear()
         _padded_cache[key] = hit
@@ -63,10 +67,11 @@ def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int, int]:
 
 
 @lru_cache(maxsize=16)
-def _axes(n_beams: int, step: float, range_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """The template's x and y offsets apart, each contiguous: a chunk reads a plain slice."""
+def _axes(n_beams: int, step: float, range_max: float, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The template's x and y offsets apart, each contiguous (a chunk reads a plain slice),
+    times `scale`: a power of two, so the products are exact."""
     offs = _template(n_beams, step, range_max)
-    ox, oy = np.ascontiguousarray(offs[..., 0]), np.ascontiguousarray(offs[..., 1])
+    ox, oy = np.ascontiguousarray(offs[..., 0] * scale), np.ascontiguousarray(offs[..., 1] * scale)
     ox.setflags(write=False)
     oy.setflags(write=False)
     return ox, oy
@@ -79,16 +84,21 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     scan in a room costs a fraction of the full beams x samples array. The result is the
     same as examining every sample with `OccupancyGrid.cells_of`: the same floor((p - origin)
     / res) to the last bit (a zero origin is not subtracted, x - 0.0 being x, and a power-of-two
-    resolution is multiplied by its inverse, which is exact).
+    resolution is applied as a scaling by its inverse, which is exact).
     """
     step = sample_step(grid)
-    ox, oy = _axes(n_beams, step, float(range_max))
-    n_samples = ox.shape[1]
     res = grid.resolution
-    pad = int(np.ceil(range_max / res)) + 2
-    flat, width, pad = _padded(grid, pad)
-    x0, y0 = grid.origin
+    # with a power-of-two resolution everything is scaled to cells first: scaling by a power
+    # of two is exact and commutes with rounding, so fl(fl(x*s + o*s) - x0*s) is
+    # fl(fl(x + o) - x0) * s to the last bit, and two multiplications per sample are saved
     power_of_two = math.frexp(res)[0] == 0.5
+    scale = 1.0 / res if power_of_two else 1.0
+    ox, oy = _axes(n_beams, step, float(range_max), scale)
+    n_samples = ox.shape[1]
+    pad = int(np.ceil(range_max / res)) + 2
+    flat, width = _padded(grid, pad)
+    x0, y0 = grid.origin[0] * scale, grid.origin[1] * scale
+    x, y = x * scale, y * scale
     first = np.full(n_beams, -1, dtype=np.int64)
     live = None  # every beam, by slices, until the first chunk stops some
     for s0 in range(0, n_samples, _CHUNK):
@@ -99,15 +109,12 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         for v, o in ((cols, x0), (rows, y0)):
             if o != 0.0:
                 v -= o
-            if power_of_two:
-                v *= 1.0 / res
-            else:
+            if not power_of_two:
                 v /= res
             np.floor(v, out=v)
         # the flat index of the padded grid, in float: whole numbers far below 2**53 are exact
         rows *= width
         rows += cols
-        rows += pad * width + pad
         hit = flat[rows.astype(np.intp)]
         got = hit.any(axis=1)
         held = np.arange(n_beams) if live is None else live

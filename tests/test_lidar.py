@@ -190,3 +190,18 @@ def test_cast_reads_every_sample_as_cells_of_does(res, origin):
             n_beams = 720 if (u + v) % 48 == 0 else 90
             want = _cast_by_cells_of(g, x, y, n_beams, 2.9)
             np.testing.assert_array_equal(lidar.cast(g, x, y, n_beams, 2.9), want, err_msg=f"from {(x, y)}")
+
+
+@pytest.mark.parametrize("res, origin", [(0.5, (0.0, 0.0)), (0.3, (0.7, -1.1)), (0.25, (-3.0, 2.0))])
+def test_beams_leaving_the_grid_stop_at_its_edge_on_every_side(res, origin):
+    """Outside the grid is occupied: on a free grid every beam stops at its first sample past
+    the edge, on the low sides (negative cells, whose flat indices wrap into the border) as on
+    the high ones, from points near each edge and corner."""
+    g = OccupancyGrid(np.zeros((10, 14), dtype=bool), res, origin)
+    w, h = 14 * res, 10 * res
+    for fx in (0.01, 0.13, 0.5, 0.87, 0.99):
+        for fy in (0.01, 0.13, 0.5, 0.87, 0.99):
+            x, y = origin[0] + fx * w, origin[1] + fy * h
+            got = lidar.cast(g, x, y, 360, 2 * max(w, h))
+            assert np.isfinite(got).all()
+            np.testing.assert_array_equal(got, _cast_by_cells_of(g, x, y, 360, 2 * max(w, h)))
