@@ -142,26 +142,27 @@ def seen_cells(
     `beams` (a boolean mask) limits the work to some beams of the scan.
     """
     ranges = np.asarray(ranges)
-    offs = _template(len(ranges), sample_step(grid), float(range_max))
-    if beams is not None:
-        idx = np.nonzero(beams)[0]
-        offs, ranges = offs[idx], ranges[idx]
-    rows, cols = grid.cells_of(offs + np.array([x, y]))
-    n_beams, n_samples = rows.shape
     step = sample_step(grid)
-    r = np.asarray(ranges, dtype=np.float64)
+    offs = _template(len(ranges), step, float(range_max))
+    n_samples = offs.shape[1]
+    idx = np.arange(len(ranges)) if beams is None else np.nonzero(beams)[0]
+    r = np.asarray(ranges[idx], dtype=np.float64)
     finite = np.isfinite(r)
-    hit_idx = np.full(n_beams, n_samples, dtype=np.int64)
+    hit_idx = np.full(len(idx), n_samples, dtype=np.int64)
     hit_idx[finite] = np.rint(r[finite] / step).astype(np.int64) - 1
     hit_idx = np.clip(hit_idx, 0, n_samples)
-    before = np.arange(n_samples)[None, :] < hit_idx[:, None]
+    # each beam's samples up to its hit only (none past it is seen), beam after beam: the
+    # order of a (beams, samples) array read row by row, without the samples past the hits
+    counts = np.minimum(hit_idx + 1, n_samples)
+    beam = np.repeat(idx, counts)
+    k = np.arange(len(beam)) - np.repeat(np.cumsum(counts) - counts, counts)
+    rows, cols = grid.cells_of(offs[beam, k] + np.array([x, y]))
     ny, nx = grid.shape
     inside = (rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)
-    free = before & inside
-    hit_beams = np.nonzero(hit_idx < n_samples)[0]
-    hr, hc = rows[hit_beams, hit_idx[hit_beams]], cols[hit_beams, hit_idx[hit_beams]]
-    hin = (hr >= 0) & (hr < ny) & (hc >= 0) & (hc < nx)
-    return (rows[free], cols[free]), (hr[hin], hc[hin])
+    last = np.repeat(hit_idx, counts)
+    free = (k < last) & inside
+    hit = (k == last) & inside
+    return (rows[free], cols[free]), (rows[hit], cols[hit])
 
 
 class ScanCache:

@@ -134,6 +134,40 @@ def test_seen_cells_are_true(scene):
         np.testing.assert_array_equal(got, want)
 
 
+def _seen_by_every_sample(g, x, y, ranges, range_max, beams):
+    """The reference: every sample of the chosen beams read with `cells_of`, beam after beam;
+    the ones before a beam's range seen free, the one at it seen hit (cells inside only)."""
+    step = lidar.sample_step(g)
+    offs = lidar._template(len(ranges), step, float(range_max))
+    free, hit = [], []
+    for b in np.nonzero(beams)[0]:
+        rows, cols = g.cells_of(offs[b] + np.array([x, y]))
+        n = len(rows) if not np.isfinite(ranges[b]) else max(int(np.rint(ranges[b] / step)) - 1, 0)
+        for k in range(min(n + 1, len(rows))):
+            if 0 <= rows[k] < g.shape[0] and 0 <= cols[k] < g.shape[1]:
+                (free if k < n else hit).append((rows[k], cols[k]))
+
+    def as_arrays(cells):
+        return tuple(np.array([c[i] for c in cells], dtype=np.int64) for i in (0, 1))
+
+    return as_arrays(free), as_arrays(hit)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_scene(), st.integers(0, 2**32 - 1))
+def test_seen_cells_read_every_sample_up_to_each_hit_in_order(scene, seed):
+    g, x, y, n_beams, range_max = scene
+    ranges = lidar.cast(g, x, y, n_beams, range_max)
+    beams = np.random.default_rng(seed).random(n_beams) < 0.5
+    for mask in (None, beams):
+        got = lidar.seen_cells(g, x, y, ranges, range_max, mask)
+        want = _seen_by_every_sample(
+            g, x, y, ranges, range_max, np.ones(n_beams, bool) if mask is None else mask
+        )
+        for a, b in zip([*got[0], *got[1]], [*want[0], *want[1]], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 @settings(max_examples=80, deadline=None)
 @given(_scene())
 def test_ranges_agree_with_the_grid(scene):
