@@ -139,27 +139,29 @@ def seen_cells(
     """Cells a scan saw free and cells it saw occupied: ((rows, cols), (rows, cols)).
 
     Only cells inside the grid are returned; the grid argument supplies geometry only.
-    `beams` (a boolean mask) limits the work to some beams of the scan.
+    `beams` (a boolean mask) limits the work to some beams of the scan. Each beam's samples
+    are read up to its range only (none past it is seen), beam after beam: the order a
+    (beams, samples) array read row by row gives, without the samples past the hits.
     """
     ranges = np.asarray(ranges)
-    step = sample_step(grid)
-    offs = _template(len(ranges), step, float(range_max))
-    n_samples = offs.shape[1]
     idx = np.arange(len(ranges)) if beams is None else np.nonzero(beams)[0]
+    step = sample_step(grid)
+    ox, oy = _axes(len(ranges), step, float(range_max))
+    n_samples = ox.shape[1]
     r = np.asarray(ranges[idx], dtype=np.float64)
     finite = np.isfinite(r)
-    hit_idx = np.full(len(idx), n_samples, dtype=np.int64)
+    hit_idx = np.full(len(r), n_samples, dtype=np.int64)
     hit_idx[finite] = np.rint(r[finite] / step).astype(np.int64) - 1
     hit_idx = np.clip(hit_idx, 0, n_samples)
-    # each beam's samples up to its hit only (none past it is seen), beam after beam: the
-    # order of a (beams, samples) array read row by row, without the samples past the hits
     counts = np.minimum(hit_idx + 1, n_samples)
-    beam = np.repeat(idx, counts)
-    k = np.arange(len(beam)) - np.repeat(np.cumsum(counts) - counts, counts)
-    rows, cols = grid.cells_of(offs[beam, k] + np.array([x, y]))
+    k = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)  # along the beam
+    at = np.repeat(idx * n_samples, counts) + k  # flat index into the template's axes
+    # `cells_of`, one axis at a time (the same arithmetic, so the same cells to the last bit)
+    cols = np.floor((ox.ravel()[at] + x - grid.origin[0]) / grid.resolution).astype(np.int64)
+    rows = np.floor((oy.ravel()[at] + y - grid.origin[1]) / grid.resolution).astype(np.int64)
+    last = np.repeat(hit_idx, counts)
     ny, nx = grid.shape
     inside = (rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)
-    last = np.repeat(hit_idx, counts)
     free = (k < last) & inside
     hit = (k == last) & inside
     return (rows[free], cols[free]), (rows[hit], cols[hit])
