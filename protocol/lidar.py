@@ -38,11 +38,6 @@ def _template(n_beams: int, step: float, range_max: float) -> np.ndarray:
     return out
 
 
-def _sample_cells(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float):
-    offs = _template(n_beams, sample_step(grid), float(range_max))
-    return grid.cells_of(offs + np.array([x, y]))
-
-
 _CHUNK = 24  # samples per beam examined at a time: most beams end early indoors
 _padded_cache: dict[tuple, tuple[np.ndarray, int]] = {}
 
