@@ -72,6 +72,18 @@ def _axes(n_beams: int, step: float, range_max: float, scale: float = 1.0) -> tu
     return ox, oy
 
 
+def _any_by_row(hit: np.ndarray) -> np.ndarray:
+    """`hit.any(axis=1)` for a C-contiguous bool array, eight cells at a time: numpy's bool
+    reduction along rows is four times slower than ORing the rows' 64-bit words."""
+    if hit.shape[1] % 8:
+        return hit.any(axis=1)
+    words = hit.view(np.uint64)
+    acc = words[:, 0].copy()
+    for j in range(1, words.shape[1]):
+        acc |= words[:, j]
+    return acc != 0
+
+
 def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float) -> np.ndarray:
     """float32 ranges; inf where a beam meets nothing within range_max.
 
@@ -111,7 +123,7 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         rows *= width
         rows += cols
         hit = flat[rows.astype(np.intp)]
-        got = hit.any(axis=1)
+        got = _any_by_row(hit)
         held = np.arange(n_beams) if live is None else live
         first[held[got]] = s0 + np.argmax(hit[got], axis=1)
         live = held[~got]
