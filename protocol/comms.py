@@ -19,18 +19,27 @@ def linked(grid: OccupancyGrid, a, b, c_range: float) -> bool:
     return distance(a, b) <= c_range and line_of_sight(grid, a, b)
 
 
+_last_graph: list = [None, None]  # the last graph asked for, and its inputs
+
+
 def comm_graph(
     grid: OccupancyGrid, positions: Mapping[int, tuple[float, float]], c_range: float
 ) -> dict[int, set[int]]:
-    """Adjacency of the nodes (agents and base) that can talk directly."""
-    names = sorted(positions)
-    adj: dict[int, set[int]] = {n: set() for n in names}
-    for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            if linked(grid, positions[a], positions[b], c_range):
-                adj[a].add(b)
-                adj[b].add(a)
-    return adj
+    """Adjacency of the nodes (agents and base) that can talk directly.
+
+    The last graph is kept: in one process the world (for its metrics) and the radio (to
+    forward frames) ask for the graph of the same poses on the same map every tick."""
+    key = (grid.digest, c_range, tuple((n, float(p[0]), float(p[1])) for n, p in sorted(positions.items())))
+    if _last_graph[0] != key:
+        names = sorted(positions)
+        adj: dict[int, set[int]] = {n: set() for n in names}
+        for i, a in enumerate(names):
+            for b in names[i + 1 :]:
+                if linked(grid, positions[a], positions[b], c_range):
+                    adj[a].add(b)
+                    adj[b].add(a)
+        _last_graph[:] = [key, adj]
+    return {n: set(m) for n, m in _last_graph[1].items()}
 
 
 def components(adj: Mapping[int, set[int]]) -> list[list[int]]:

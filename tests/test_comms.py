@@ -25,6 +25,20 @@ def test_range_is_inclusive_and_enforced():
     assert comm_graph(g, {0: a, 1: (6.26, 1.25)}, 5.0) == {0: set(), 1: set()}
 
 
+def test_the_kept_graph_is_a_copy_and_is_kept_per_map():
+    """The world and the radio ask for the same graph each tick: the second gets it from the
+    first, but as a copy of its own, and a map that changed (a wall between) is asked anew."""
+    g = _open()
+    pos = {0: (1.25, 1.25), 1: (8.25, 1.25), BASE: (1.25, 3.25)}
+    first = comm_graph(g, pos, 10.0)
+    assert first == {BASE: {0, 1}, 0: {BASE, 1}, 1: {BASE, 0}}
+    first[0].clear()
+    assert comm_graph(g, pos, 10.0)[0] == {BASE, 1}
+    occ = np.zeros((20, 40), dtype=bool)
+    occ[:, 8] = True  # a wall at x = 4 m
+    assert comm_graph(g.with_occupied(occ), pos, 10.0) == {BASE: {0}, 0: {BASE}, 1: set()}
+
+
 def test_line_of_sight_is_required_within_range():
     occ = np.zeros((20, 40), dtype=bool)
     occ[0:15, 10] = True  # wall at x in [5.0, 5.5), y < 7.5
