@@ -4,7 +4,6 @@ moves and never plans."""
 from __future__ import annotations
 
 from agent.knowledge import NodeState
-from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.messages import RxBatch
 from protocol.mission import Mission
@@ -22,4 +21,4 @@ class BaseStation:
     def step(self, k: int, inbox: RxBatch) -> list[bytes]:
         self.node.hear_all(inbox)
         x, y = self.mission.base
-        return [encode(self.node.packet(k, x, y))]
+        return [self.node.packet_bytes(k, x, y)]

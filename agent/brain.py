@@ -12,7 +12,6 @@ import numpy as np
 from agent.fields import FieldCache
 from agent.knowledge import NodeState
 from agent.strategies import make_strategy
-from protocol.codec import encode
 from protocol.geometry import distance, supercover
 from protocol.messages import Command, Observation, RxBatch
 from protocol.mission import Mission
@@ -56,10 +55,10 @@ class Brain:
         self.node.hear_all(inbox)
         waypoint, status = self.strategy.decide()
         self.node.set_flag(status if status in ("trapped", "infeasible") else None)
-        pkt = self.node.packet(self.k, obs.x, obs.y, self.strategy.plan_to_tell())
+        pkt = self.node.packet_bytes(self.k, obs.x, obs.y, self.strategy.plan_to_tell())
         self.last_waypoint = waypoint
         cmd = Command(k=obs.k, agent=self.me, x=waypoint[0], y=waypoint[1], frames_sent=1, status=status)
-        return cmd, [encode(pkt)]
+        return cmd, [pkt]
 
     def feel_bump(self) -> None:
         """Commanded to move and did not: the cell the move would have entered is occupied,

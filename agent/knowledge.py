@@ -14,7 +14,7 @@ from collections import OrderedDict
 import numpy as np
 
 from agent.belief import Belief
-from protocol.codec import DecodeError, decode
+from protocol.codec import DecodeError, decode, encode_body
 from protocol.drops import Drops
 from protocol.messages import GroupPlan, Packet, PoseEntry, RxBatch
 from protocol.mission import Mission
@@ -34,6 +34,21 @@ def decode_packet(payload: bytes) -> Packet:
         if len(_DECODED) > _DECODED_KEPT:
             _DECODED.popitem(last=False)
     return pkt
+
+
+_PLAN_BODIES: OrderedDict[int, tuple[GroupPlan, dict]] = OrderedDict()
+
+
+def _plan_body(plan: GroupPlan) -> dict:
+    """`plan.model_dump()`, once per plan: a plan is told tick after tick unchanged (a GroupPlan
+    is frozen; the entry keeps the plan, so its id is not reused while kept)."""
+    hit = _PLAN_BODIES.get(id(plan))
+    if hit is None or hit[0] is not plan:
+        hit = (plan, plan.model_dump(mode="python"))
+        _PLAN_BODIES[id(plan)] = hit
+        if len(_PLAN_BODIES) > _DECODED_KEPT:
+            _PLAN_BODIES.popitem(last=False)
+    return hit[1]
 
 
 class NodeState:
@@ -57,7 +72,7 @@ class NodeState:
 
     def set_pose(self, x: float, y: float, t: float) -> None:
         if self.me >= 0:
-            self.poses[self.me] = (x, y, t)
+            self.poses[self.me] = (float(x), float(y), float(t))
 
     def set_flag(self, status: str | None) -> None:
         if status is None:
@@ -120,6 +135,16 @@ class NodeState:
 
     def packet(self, k: int, x: float, y: float, plan: GroupPlan | None = None) -> Packet:
         """This tick's packet: records that any neighbour may lack, and all team knowledge."""
+        return Packet(**self._packet_fields(k, x, y), plan=plan)
+
+    def packet_bytes(self, k: int, x: float, y: float, plan: GroupPlan | None = None) -> bytes:
+        """`encode(self.packet(k, x, y, plan))`, the same bytes, at a third of the cost: the
+        fields are built in the form the model would give them back."""
+        body = self._packet_fields(k, x, y)
+        body["plan"] = None if plan is None else _plan_body(plan)
+        return encode_body(Packet, body)
+
+    def _packet_fields(self, k: int, x: float, y: float) -> dict:
         self.held[self.me] = dict(self.belief.held)
         self.links[self.me] = (k * self.mission.dt, sorted(self.neighbours))
         horizon: dict[int, float] = {}
@@ -130,21 +155,20 @@ class NodeState:
             records = self.belief.newer_than(horizon)
         else:
             records = []
-        return Packet(
-            src=self.me,
-            k=k,
-            x=x,
-            y=y,
-            records=records,
-            digest=self.belief.digest,
-            team=self.team_entries(),
-            held={a: dict(v) for a, v in self.held.items() if v},
-            flags=dict(self.flags),
-            missed=dict(self.missed),
-            silent=dict(self.silent),
-            links={a: (t, list(v)) for a, (t, v) in self.links.items()},
-            plan=plan,
-        )
+        return {
+            "src": self.me,
+            "k": k,
+            "x": float(x),
+            "y": float(y),
+            "records": records,
+            "digest": self.belief.digest,
+            "team": self.team_entries(),
+            "held": {a: dict(v) for a, v in self.held.items() if v},
+            "flags": dict(self.flags),
+            "missed": dict(self.missed),
+            "silent": dict(self.silent),
+            "links": {a: (t, list(v)) for a, (t, v) in self.links.items()},
+        }
 
     def connected(self, t: float, dt: float) -> set[int]:
         """The agents this node is connected to now, from the link reports relayed to it.

@@ -23,8 +23,14 @@ class DecodeError(ValueError):
 
 
 def encode(msg: Message) -> bytes:
-    body = msg.model_dump(mode="python")
-    body["type"] = msg.TYPE
+    return encode_body(type(msg), msg.model_dump(mode="python"))
+
+
+def encode_body(cls: type[Message], body: dict) -> bytes:
+    """The bytes of `encode(cls(**body))` for a body its sender already holds in the form
+    `model_dump` gives (fields in order, values of the fields' types): a node's own packet,
+    every tick, without building the model only to take it apart again."""
+    body["type"] = cls.TYPE
     body["v"] = SCHEMA_VERSION
     return msgpack.packb(body, use_bin_type=True)
 

@@ -12,7 +12,7 @@ from deploy.inproc import Trace, run_trial
 from protocol.codec import encode
 from protocol.config import RunConfig, TeamConfig
 from protocol.grid import OccupancyGrid
-from protocol.messages import Frame, Packet, RxBatch
+from protocol.messages import Frame, GroupPlan, Packet, RxBatch
 from protocol.mission import Mission
 from world_sim.scenario import ChangeEvent, Scenario
 from world_sim.worldmap import Door, WorldMap
@@ -179,6 +179,29 @@ def test_team_knowledge_merges_the_same_whatever_the_order():
         node.hear_all(RxBatch(k=5, agent=0, frames=frames))
         states.append((node.belief.digest, node.poses, node.held, node.missed))
     assert states[0] == states[1] == states[2]
+
+
+def test_a_nodes_packet_bytes_are_the_bytes_of_its_packet():
+    occ = boxed(20, 20)
+    mission = Mission(
+        OccupancyGrid(occ, 0.5), (2, 2), (8, 8), ((2, 2), (3, 3), (4, 4)), TeamConfig(n_agents=3), 0.2, "pred"
+    )
+    node = NodeState(0, mission)
+    heard = Packet(
+        src=1, k=3, x=3, y=3, records=[(5, 5, True, 0.4, 1)], team=[(1, 3.0, 3.0, 0.6)], held={1: {1: 0.4}}
+    )
+    plans = [
+        None,
+        GroupPlan(leader=0, k=4, digest="d", ok=True, routes={0: [(4.0, 4.0, -1)], 1: [(3, 3, 2)]}),
+        GroupPlan(leader=0, k=5, digest="e", ok=True, goals={0: (4, 4)}, order=[0]),
+    ]
+    for k, plan in enumerate([*plans, plans[1]], start=4):
+        node.set_pose(2, 2, k * 0.2)  # ints where the packet holds floats
+        node.belief.merge([(6, 6, True, k * 0.2, 0)])
+        node.missed[2], node.silent[2] = 0.6, 0.6
+        node.set_flag("trapped" if k % 2 else None)
+        node.hear_all(RxBatch(k=k, agent=0, frames=[Frame(src=1, seq=0, k=k, payload=encode(heard))]))
+        assert node.packet_bytes(k, 2, 2, plan) == encode(node.packet(k, 2, 2, plan))
 
 
 def walled_off_scene() -> Scenario:
