@@ -163,11 +163,13 @@ class NodeState:
             "records": records,
             "digest": self.belief.digest,
             "team": self.team_entries(),
-            "held": {a: dict(v) for a, v in self.held.items() if v},
-            "flags": dict(self.flags),
-            "missed": dict(self.missed),
-            "silent": dict(self.silent),
-            "links": {a: (t, list(v)) for a, (t, v) in self.links.items()},
+            # the node's own dicts: the model copies what it validates, and the bytes are
+            # packed before the node changes anything
+            "held": {a: v for a, v in self.held.items() if v},
+            "flags": self.flags,
+            "missed": self.missed,
+            "silent": self.silent,
+            "links": self.links,
         }
 
     def connected(self, t: float, dt: float) -> set[int]:
