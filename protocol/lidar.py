@@ -197,7 +197,10 @@ class ScanCache:
             return hit[1]
         ranges = cast(grid, x, y, self.n_beams, self.range_max)
         (fr, fc), (hr, hc) = seen_cells(grid, x, y, ranges, self.range_max)
-        cells = np.unique(np.concatenate([fr * nx + fc, hr * nx + hc])).astype(np.int32)
+        seen = np.zeros(ny * nx, dtype=bool)  # np.unique, by a mask: no sort
+        seen[fr * nx + fc] = True
+        seen[hr * nx + hc] = True
+        cells = np.flatnonzero(seen).astype(np.int32)
         if len(self._scans) >= self.capacity:
             self._scans.pop(next(iter(self._scans)))
         self._scans[key] = (window.copy(), cells)

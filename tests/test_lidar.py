@@ -168,6 +168,20 @@ def test_seen_cells_read_every_sample_up_to_each_hit_in_order(scene, seed):
             np.testing.assert_array_equal(a, b)
 
 
+@settings(max_examples=60, deadline=None)
+@given(_scene())
+def test_a_scan_cache_gives_the_sorted_flat_cells_a_scan_sees(scene):
+    g, x, y, n_beams, range_max = scene
+    (fr, fc), (hr, hc) = lidar.seen_cells(g, x, y, lidar.cast(g, x, y, n_beams, range_max), range_max)
+    nx = g.shape[1]
+    want = sorted({int(r) * nx + int(c) for r, c in [*zip(fr, fc, strict=True), *zip(hr, hc, strict=True)]})
+    cache = lidar.ScanCache(n_beams, range_max)
+    for _ in range(2):  # computed, then kept
+        got = cache.seen(g, x, y)
+        assert got.dtype == np.int32
+        assert got.tolist() == want
+
+
 @settings(max_examples=80, deadline=None)
 @given(_scene())
 def test_ranges_agree_with_the_grid(scene):
