@@ -4,6 +4,7 @@ initial positions and the team's parameters. Never the changes: those are the tr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import msgpack
 import numpy as np
@@ -30,7 +31,7 @@ class Mission:
     def n_agents(self) -> int:
         return len(self.start)
 
-    @property
+    @cached_property  # asked at every chain test
     def door_centres(self) -> tuple[tuple[float, float], ...]:
         return tuple((x + w / 2, y + h / 2) for x, y, w, h in self.doors)
 
