@@ -138,7 +138,7 @@ class NodeState:
         return Packet(**self._packet_fields(k, x, y), plan=plan)
 
     def packet_bytes(self, k: int, x: float, y: float, plan: GroupPlan | None = None) -> bytes:
-        """`encode(self.packet(k, x, y, plan))`, the same bytes, at a third of the cost: the
+        """`encode(self.packet(k, x, y, plan))`, the same bytes, at under half the cost: the
         fields are built in the form the model would give them back."""
         body = self._packet_fields(k, x, y)
         body["plan"] = None if plan is None else _plan_body(plan)
