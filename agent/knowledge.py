@@ -37,6 +37,7 @@ def decode_packet(payload: bytes) -> Packet:
 
 
 _PLAN_BODIES: OrderedDict[int, tuple[GroupPlan, dict]] = OrderedDict()
+_PLAN_BODIES_KEPT = 256
 
 
 def _plan_body(plan: GroupPlan) -> dict:
@@ -46,7 +47,7 @@ def _plan_body(plan: GroupPlan) -> dict:
     if hit is None or hit[0] is not plan:
         hit = (plan, plan.model_dump(mode="python"))
         _PLAN_BODIES[id(plan)] = hit
-        if len(_PLAN_BODIES) > _DECODED_KEPT:
+        if len(_PLAN_BODIES) > _PLAN_BODIES_KEPT:
             _PLAN_BODIES.popitem(last=False)
     return hit[1]
 
