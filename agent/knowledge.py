@@ -10,6 +10,7 @@ All of it merges by "newer wins", so the order in which packets arrive does not 
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,37 +20,31 @@ from protocol.drops import Drops
 from protocol.messages import GroupPlan, Packet, PoseEntry, RxBatch
 from protocol.mission import Mission
 
+_KEPT = 256  # entries each per-process memo below keeps, the oldest dropped first
 _DECODED: OrderedDict[bytes, Packet] = OrderedDict()
-_DECODED_KEPT = 256
+_PLAN_BODIES: OrderedDict[int, tuple[GroupPlan, dict]] = OrderedDict()
+
+
+def _kept(memo: OrderedDict, key, make: Callable):
+    hit = memo.get(key)
+    if hit is None:
+        hit = memo[key] = make()
+        if len(memo) > _KEPT:
+            memo.popitem(last=False)
+    return hit
 
 
 def decode_packet(payload: bytes) -> Packet:
     """`decode(payload, Packet)`, once per payload in a process: the nodes of the in-process
     run hear the same bytes from a sender, and one decode serves them all (a Packet is frozen,
     and no node changes what it holds). Bad payloads raise each time, for each to count."""
-    pkt = _DECODED.get(payload)
-    if pkt is None:
-        pkt = decode(payload, Packet)
-        _DECODED[payload] = pkt
-        if len(_DECODED) > _DECODED_KEPT:
-            _DECODED.popitem(last=False)
-    return pkt
-
-
-_PLAN_BODIES: OrderedDict[int, tuple[GroupPlan, dict]] = OrderedDict()
-_PLAN_BODIES_KEPT = 256
+    return _kept(_DECODED, payload, lambda: decode(payload, Packet))
 
 
 def _plan_body(plan: GroupPlan) -> dict:
     """`plan.model_dump()`, once per plan: a plan is told tick after tick unchanged (a GroupPlan
-    is frozen; the entry keeps the plan, so its id is not reused while kept)."""
-    hit = _PLAN_BODIES.get(id(plan))
-    if hit is None or hit[0] is not plan:
-        hit = (plan, plan.model_dump(mode="python"))
-        _PLAN_BODIES[id(plan)] = hit
-        if len(_PLAN_BODIES) > _PLAN_BODIES_KEPT:
-            _PLAN_BODIES.popitem(last=False)
-    return hit[1]
+    is frozen, and the entry holds the plan, so no other object takes its id while kept)."""
+    return _kept(_PLAN_BODIES, id(plan), lambda: (plan, plan.model_dump(mode="python")))[1]
 
 
 class NodeState:

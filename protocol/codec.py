@@ -29,7 +29,8 @@ def encode(msg: Message) -> bytes:
 def encode_body(cls: type[Message], body: dict) -> bytes:
     """The bytes of `encode(cls(**body))` for a body its sender already holds in the form
     `model_dump` gives (fields in order, values of the fields' types): a node's own packet,
-    every tick, without building the model only to take it apart again."""
+    every tick, without building the model only to take it apart again. The body is taken:
+    the type tag and schema version are added to it."""
     body["type"] = cls.TYPE
     body["v"] = SCHEMA_VERSION
     return msgpack.packb(body, use_bin_type=True)
