@@ -13,6 +13,7 @@ from agent.fields import FieldCache
 from agent.knowledge import NodeState
 from agent.strategies import make_strategy
 from protocol.geometry import distance, supercover
+from protocol.lidar import prepare as prepare_lidar
 from protocol.messages import Command, Observation, RxBatch
 from protocol.mission import Mission
 
@@ -31,6 +32,15 @@ class Brain:
         self.last_ranges: np.ndarray | None = None
         self.last_waypoint: tuple[float, float] | None = None
         self.strategy = make_strategy(mission.strategy, self)
+
+    def prepare(self) -> None:
+        """Do before the first tick what needs the mission alone: the lidar's beam templates
+        and the strategy's plans on the prior map. An agent process starts cold, and its
+        first tick would wait for them (6 of the 8 fields a Pred agent's first step
+        marched); the results are the same either way."""
+        m = self.mission
+        prepare_lidar(m.prior, m.team.lidar_beams, m.team.v_range)
+        self.strategy.prepare()
 
     @property
     def belief(self):

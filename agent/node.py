@@ -64,6 +64,8 @@ class AgentNode:
                 log.error("agent id %d: this run has agents 0..%d", me, mission.n_agents - 1)
                 return 2
             self.brain = BaseStation(mission) if me == BASE else Brain(me, mission)
+            if me != BASE:
+                self.brain.prepare()  # before we say we are up: the world then starts the trial
             self.mission = mission
             bus.announce(keys.alive(self.role, me))
             self._turned = time.monotonic()

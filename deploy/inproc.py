@@ -77,6 +77,8 @@ def run_trial(
     world = World(scenario, config, reveal_truth=ideal)
     mission = mission_of(scenario, config)
     brains = {i: Brain(i, mission, fields) for i in range(mission.n_agents)}
+    for brain in brains.values():
+        brain.prepare()  # as an agent process does before it says it is up
     base = BaseStation(mission)
     air = config.radio
     settings = RadioSettings(loss=air.loss, latency=air.latency, bandwidth=air.bandwidth)

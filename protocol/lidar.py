@@ -84,6 +84,23 @@ def _any_by_row(hit: np.ndarray) -> np.ndarray:
     return acc != 0
 
 
+def _scale(resolution: float) -> float:
+    """What `cast` scales the template by: with a power-of-two resolution everything is
+    scaled to cells first. Scaling by a power of two is exact and commutes with rounding, so
+    fl(fl(x*s + o*s) - x0*s) is fl(fl(x + o) - x0) * s to the last bit, and two
+    multiplications per sample are saved."""
+    return 1.0 / resolution if math.frexp(resolution)[0] == 0.5 else 1.0
+
+
+def prepare(grid: OccupancyGrid, n_beams: int, range_max: float) -> None:
+    """Build the beam templates that `cast` and `seen_cells` read for scans of this geometry,
+    ahead of the first scan: they are kept, and a process that starts cold would otherwise
+    build them during its first tick."""
+    step = sample_step(grid)
+    _axes(n_beams, step, float(range_max), _scale(grid.resolution))
+    _axes(n_beams, step, float(range_max))
+
+
 def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float) -> np.ndarray:
     """float32 ranges; inf where a beam meets nothing within range_max.
 
@@ -95,11 +112,8 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     """
     step = sample_step(grid)
     res = grid.resolution
-    # with a power-of-two resolution everything is scaled to cells first: scaling by a power
-    # of two is exact and commutes with rounding, so fl(fl(x*s + o*s) - x0*s) is
-    # fl(fl(x + o) - x0) * s to the last bit, and two multiplications per sample are saved
+    scale = _scale(res)
     power_of_two = math.frexp(res)[0] == 0.5
-    scale = 1.0 / res if power_of_two else 1.0
     ox, oy = _axes(n_beams, step, float(range_max), scale)
     n_samples = ox.shape[1]
     pad = int(np.ceil(range_max / res)) + 2

@@ -416,3 +416,25 @@ def test_news_that_leaves_the_deployment_chain_standing_sends_nobody_to_tell_it(
     assert trace.intercepts == 0  # the chain through A holds: nobody goes back and forth
     # the chain the team was deployed on, through door A (y 3-7 m)
     assert any(abs(hop.x - 40) < 8 and hop.y < 9 for hop in r.chain)
+
+
+def test_a_prepared_brain_marches_the_prior_plans_before_its_first_step_and_steps_the_same():
+    """`Brain.prepare` (an agent process calls it before it says it is up) moves the work
+    that needs the mission alone out of the first tick, and changes nothing the step gives."""
+    from agent.brain import Brain
+    from agent.fields import FieldCache
+    from world_sim.scenario import mission_of
+    from world_sim.world import World
+
+    config, scene = fig2_config("pred"), fig2_scene()
+    mission = mission_of(scene, config)
+    _, observations = World(scene, config).reset()
+    for me in (0, 3):
+        prepared, cold = Brain(me, mission, FieldCache()), Brain(me, mission, FieldCache())
+        prepared.prepare()
+        ahead = prepared.cache.computed
+        assert ahead >= 2  # the deployment plan on the prior: the goal's field and a relay goal's
+        inbox = RxBatch(k=0, agent=me, frames=[])
+        assert prepared.step(observations[me], inbox) == cold.step(observations[me], inbox)
+        assert prepared.cache.computed == cold.cache.computed  # the same fields, only earlier
+        assert prepared.strategy.deployment() == cold.strategy.deployment()

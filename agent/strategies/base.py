@@ -20,6 +20,9 @@ class Strategy:
         self.plan: ChainPlan | None = None
         self.follower = PathFollower()
 
+    def prepare(self) -> None:
+        """Make what needs the mission alone, before the first tick (nothing by default)."""
+
     def chain_plan(self, positions, grid=None, prefer=None, pinned=None) -> ChainPlan:
         """Alg. 1 for the mission, on the belief unless another map is given; `prefer`: the
         goals agents head for now, kept unless others are clearly better."""

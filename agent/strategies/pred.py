@@ -287,6 +287,10 @@ class PredStrategy(Strategy):
             if len(p.routes) >= n and p.k <= led.k:
                 self.abandoned.add(plan_id(p))
 
+    def prepare(self) -> None:
+        if self.keeps_deployment:
+            self.deployment()
+
     def deployment(self) -> GroupPlan | None:
         """The plan every agent knows from the start: Alg. 1 on the prior map with everyone
         where it started (the deployment the team was caught in). It is the plan made with
