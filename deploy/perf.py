@@ -271,10 +271,11 @@ def _role(cmd: list[bytes]) -> str:
 def distributed(
     config: RunConfig, startup_s: float = 90.0, deadline_s: float = 10.0, hang_s: float = 2.0
 ) -> dict:
-    """One launched run, watched: ticks/s from tick 0 to the end (start-up not counted); radio
-    latency per tick, from the Tick reaching this listener to the last RxBatch of that tick
-    reaching it, and the radio's own processing time as it reports it; bytes on the bus per
-    agent per tick of radio frames sent (tx), delivered (rx) and observations; peak memory."""
+    """One launched run, watched: ticks/s from tick 0 to the end (start-up not counted) and the
+    intervals between ticks; radio latency per tick, from the Tick reaching this listener to
+    the last RxBatch of that tick reaching it, and the radio's own processing time as it
+    reports it; bytes on the bus per agent per tick of radio frames sent (tx), delivered (rx)
+    and observations; peak memory."""
     from deploy.launcher import LaunchOptions, launch
     from protocol.bus import Bus
     from protocol.codec import decode
@@ -328,6 +329,7 @@ def distributed(
     runner.join()
     ticks = len(tick_at)
     lat = [last_rx[k] - tick_at[k] for k in tick_at if k in last_rx]
+    gaps = [tick_at[k + 1] - tick_at[k] for k in range(ticks - 1)]
     per = max(1, ticks) * n
     by_role: dict[str, list[int]] = defaultdict(list)
     for name, kb in peaks.items():
@@ -340,6 +342,9 @@ def distributed(
         "result": out["result"].model_dump(mode="json") if "result" in out else None,
         "ticks": ticks,
         "ticks_per_s": (ticks - 1) / (end - tick_at[0]) if ticks > 1 else 0.0,
+        # a run's rate moves with the few ticks where agents plan cold; the intervals say which
+        "tick_interval": stats_ms(gaps),
+        "first_tick_interval_ms": gaps[0] * 1000.0 if gaps else None,
         "delivery": stats_ms(lat),
         "radio_processing_ms_median": statistics.median(radio_ms) if radio_ms else None,
         "bus_bytes_per_agent_tick": {k: v / per for k, v in volume.items()},
@@ -412,6 +417,8 @@ def table_text(p: dict) -> str:
         b = d["bus_bytes_per_agent_tick"]
         rows += [
             (f"distributed run, {d['strategy']}, {d['agents']} agents (ticks/s)", f"{d['ticks_per_s']:.1f}"),
+            ("distributed run, tick to tick (ms)", _ms(d["tick_interval"])),
+            ("distributed run, tick 0 to tick 1 (ms)", f"{d['first_tick_interval_ms']:.0f}"),
             ("radio delivery per tick (ms)", _ms(d["delivery"])),
             ("radio processing per tick (ms, median)", f"{d['radio_processing_ms_median']:.2f}"),
             ("bus bytes per agent per tick: radio sent / delivered", f"{b['tx']:.0f} / {b['rx']:.0f}"),

@@ -62,6 +62,7 @@ def test_bench_perf_json_has_every_figure():
     assert i["radio_payload_per_agent_tick"]["bytes_mean"] > 0
     assert sum(s["n"] for s in i["pred_step_by_groups"].values()) > 0  # some step was timed
     assert d["ticks"] > 1 and d["ticks_per_s"] > 0
+    assert d["tick_interval"]["n"] == d["ticks"] - 1 and d["first_tick_interval_ms"] > 0
     assert all(d["bus_bytes_per_agent_tick"][kind] > 0 for kind in ("tx", "rx", "obs"))
     assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent"}
     # the table gives a cold figure in fields as well: the VM's speed varies by the hour
