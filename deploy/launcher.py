@@ -46,7 +46,7 @@ class LaunchOptions:
     deadline_s: float = 10.0
     hang_s: float = 2.0  # an agent's heartbeat silent this long: hung (raise it for big teams on few cores)
     realtime: float | None = None
-    startup_s: float = 90.0
+    startup_s: float | None = None  # how long the world waits for every process; None: startup_allowance
     run: str = "default"  # the run id keys are scoped by (one router per run, so no clash)
     record: Path | None = None  # write every sample of the run to this MCAP file
     secure: bool = True  # authenticate every process and enforce the per-role access control
@@ -55,6 +55,14 @@ class LaunchOptions:
 
 
 RADIO_RESTARTS = 3  # times a dead radio is started again within one run
+
+
+def startup_allowance(n_agents: int) -> float:
+    """Seconds the world waits for every process of a run of n_agents to come up: each agent
+    plans its deployment (a cold Alg. 1) before it says it is up, which took 2.8 s a piece for
+    50 agents on 400 x 400 here and 9.9 s on 800 x 800 (70 and 250 s of 2 cores), and 55 ms
+    for 7 agents on the office; the rest of a start-up is about a second of imports each."""
+    return 60.0 + 6.0 * n_agents
 
 
 @dataclass
@@ -211,7 +219,10 @@ def launch(
                 for key in (keys.end(), keys.state(), keys.ctl("fault")):
                     bus.subscribe(key, "any")
             world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
-            world_args += ["--deadline", str(options.deadline_s), "--startup", str(options.startup_s)]
+            startup_s = options.startup_s
+            if startup_s is None:
+                startup_s = startup_allowance(len(scenario.agents))
+            world_args += ["--deadline", str(options.deadline_s), "--startup", str(startup_s)]
             world_args += ["--hang", str(options.hang_s)]
             if options.realtime:
                 world_args += ["--realtime", str(options.realtime)]

@@ -269,7 +269,7 @@ def _role(cmd: list[bytes]) -> str:
 
 
 def distributed(
-    config: RunConfig, startup_s: float = 90.0, deadline_s: float = 10.0, hang_s: float = 2.0
+    config: RunConfig, startup_s: float | None = None, deadline_s: float = 10.0, hang_s: float = 2.0
 ) -> dict:
     """One launched run, watched: ticks/s from tick 0 to the end (start-up not counted) and the
     intervals between ticks; radio latency per tick, from the Tick reaching this listener to

@@ -114,8 +114,7 @@ def measure(config: RunConfig, distributed: bool) -> list[dict]:
         "s_per_tick": r.wall_s / max(r.ticks, 1), "ticks_per_s": r.ticks / r.wall_s, "peak_agent_mb": None,
     }]  # fmt: skip
     if distributed:
-        startup_s = 60.0 + 6.0 * config.team.n_agents
-        d = distributed_run(config, startup_s=startup_s, deadline_s=SCALE_DEADLINE_S, hang_s=SCALE_HANG_S)
+        d = distributed_run(config, startup_s=None, deadline_s=SCALE_DEADLINE_S, hang_s=SCALE_HANG_S)
         rows.append({
             **common, "mode": "distributed", "status": d["status"], "ticks": d["ticks"], "wall_s": None,
             "s_per_tick": 1.0 / d["ticks_per_s"] if d["ticks_per_s"] else None,

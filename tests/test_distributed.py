@@ -197,3 +197,14 @@ def test_an_injected_agent_kill_leaves_the_run_going_without_it(tmp_path):
     assert kinds[0] == "agent-kill" and "agent-dead" in kinds and "radio-off" in kinds
     assert result["ticks"] == 40 and result["status"] == "timeout"
     assert processes_of(ep) == []
+
+
+def test_the_world_waits_longer_for_a_bigger_team_to_come_up():
+    """An agent plans its deployment before it says it is up: 50 agents on 400 x 400 took 2.8 s
+    a piece here (70 s of 2 cores), plus about a second of imports each; 7 agents keep at least
+    the 90 s they had."""
+    from deploy.launcher import LaunchOptions, startup_allowance
+
+    assert LaunchOptions().startup_s is None  # the launcher then asks startup_allowance
+    assert startup_allowance(7) >= 90.0
+    assert startup_allowance(50) >= 50 * 2.8 / 2 + 50 * 1.0 / 2

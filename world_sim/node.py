@@ -139,7 +139,10 @@ class WorldNode:
             d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
             if d is None:
                 missing = ", ".join(sorted(self._expected() - self.alive))
-                raise StartupError(f"not up after {self.options.startup_s:g} s: {missing}")
+                raise StartupError(
+                    f"not up after {self.options.startup_s:g} s: {missing} (a big team on a big map "
+                    "plans its deployment before it is up: give the world a longer --startup)"
+                )
             self._handle(d, None)
 
     def _collect(
