@@ -84,12 +84,16 @@ def _any_by_row(hit: np.ndarray) -> np.ndarray:
     return acc != 0
 
 
+def _power_of_two(resolution: float) -> bool:
+    return math.frexp(resolution)[0] == 0.5
+
+
 def _scale(resolution: float) -> float:
     """What `cast` scales the template by: with a power-of-two resolution everything is
     scaled to cells first. Scaling by a power of two is exact and commutes with rounding, so
     fl(fl(x*s + o*s) - x0*s) is fl(fl(x + o) - x0) * s to the last bit, and two
     multiplications per sample are saved."""
-    return 1.0 / resolution if math.frexp(resolution)[0] == 0.5 else 1.0
+    return 1.0 / resolution if _power_of_two(resolution) else 1.0
 
 
 def prepare(grid: OccupancyGrid, n_beams: int, range_max: float) -> None:
@@ -112,8 +116,7 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     """
     step = sample_step(grid)
     res = grid.resolution
-    scale = _scale(res)
-    power_of_two = math.frexp(res)[0] == 0.5
+    scale, power_of_two = _scale(res), _power_of_two(res)
     ox, oy = _axes(n_beams, step, float(range_max), scale)
     n_samples = ox.shape[1]
     pad = int(np.ceil(range_max / res)) + 2
