@@ -123,8 +123,18 @@ def values_at(fields, grid: OccupancyGrid, points) -> np.ndarray:
     return out
 
 
+# a band's first width (m): this many times the straight line to the nearest point, plus this
+# much; a path indoors is rarely half as long again as the straight line, and a march this
+# short costs a fifth of the whole one
+BAND_STRETCH, BAND_SLACK = 1.5, 10.0
+
+
 class FieldCache:
-    """Fields by (map digest, source point): a belief that did not change costs no FMM."""
+    """Fields by (map digest, source point): a belief that did not change costs no FMM.
+
+    Beside whole fields it keeps bands (fields marched to a distance, exact where finite),
+    at most one per map and source, the widest asked for: a reader that needs the field
+    only as far as some point pays for no more."""
 
     def __init__(self, capacity: int = 128, max_bytes: int = 256 * 2**20) -> None:
         """At most `capacity` fields and `max_bytes` of them (a field of an 800 x 800 map is
@@ -132,25 +142,83 @@ class FieldCache:
         self.capacity = capacity
         self.max_bytes = max_bytes
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self._bands: dict[tuple, float] = {}  # (map, source) -> the width of its cached band
         self.computed = 0
         self.extra: dict[tuple, object] = {}  # other per-map results planners keep beside the fields
 
     def field(
         self, grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
     ) -> np.ndarray:
-        """The whole field; with `within`, one that is exact up to that distance (the whole
-        one if cached) and inf beyond."""
+        """The whole field; with `within`, one that is exact up to that distance (and
+        wherever it is finite: a wider band, or the whole field, if cached) and inf beyond."""
         whole = (grid.digest, float(source[0]), float(source[1]))
-        keys = [whole] if within is None else [whole, (*whole, float(within))]
-        for key in keys:
-            f = self._fields.get(key)
-            if f is not None:
-                self._fields.move_to_end(key)
-                return f
+        f = self._cached(whole, within)
+        if f is not None:
+            return f
         f = distance_field(grid, source, within)
         f.setflags(write=False)
         self.computed += 1
-        self._fields[keys[-1]] = f
+        # a field replaces the narrower band of its source: it answers all that one did
+        band = self._bands.pop(whole, None)
+        if band is not None:
+            self._fields.pop((*whole, band), None)
+        if within is None:
+            self._fields[whole] = f
+        else:
+            self._fields[(*whole, float(within))] = f
+            self._bands[whole] = float(within)
         while len(self._fields) > max(1, min(self.capacity, self.max_bytes // f.nbytes)):
-            self._fields.popitem(last=False)
+            key, _ = self._fields.popitem(last=False)
+            if len(key) == 4:
+                del self._bands[key[:3]]
         return f
+
+    def _cached(self, whole: tuple, within: float | None) -> np.ndarray | None:
+        key = whole
+        if key not in self._fields:
+            band = self._bands.get(whole)
+            if within is None or band is None or band < within:
+                return None
+            key = (*whole, band)
+        self._fields.move_to_end(key)
+        return self._fields[key]
+
+    def reaching(self, grid: OccupancyGrid, source: tuple[float, float], points) -> np.ndarray:
+        """A field from `source` exact as far as the nearest of `points` that it reaches at
+        all: the whole field's values, to the bit, wherever it is finite, and finite at that
+        point. A descent from the point, or the least of the values at the points, reads the
+        same as on the whole field; the march goes no farther than needed, in bands that
+        double from a guess made from the straight line."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        rows, cols = grid.cells_of(pts)
+        ny, nx = grid.shape
+        inside = (rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)
+        rows, cols = rows[inside], cols[inside]
+
+        def reaches(f: np.ndarray) -> bool:
+            return bool(np.isfinite(f[rows, cols]).any())
+
+        whole = (grid.digest, float(source[0]), float(source[1]))
+        band = self._bands.get(whole, 0.0)
+        for key in (whole, (*whole, band)):
+            f = self._fields.get(key)
+            if f is not None and (key is whole or reaches(f)):
+                self._fields.move_to_end(key)
+                return f
+        if not reach(grid, source, self)[rows, cols].any():
+            return _unreached(grid.shape)  # as the whole field reads there: inf
+        straight = float(np.hypot(*(pts[inside] - np.asarray(source, dtype=float)).T).min())
+        width = max(BAND_STRETCH * straight + BAND_SLACK, band * 2)
+        while width < grid.width + grid.height:
+            f = self.field(grid, source, within=width)
+            if reaches(f):
+                return f
+            width *= 2
+        return self.field(grid, source)
+
+
+@lru_cache(maxsize=4)
+def _unreached(shape: tuple[int, int]) -> np.ndarray:
+    f = np.full(shape, np.inf)
+    f.setflags(write=False)
+    return f

@@ -70,7 +70,7 @@ class TrappedRoutine:
             self.viewpoint = self._next_viewpoint(grid, unseen)
             if self.viewpoint is None:
                 return b.pose, "trapped"
-            path = plan_path(b.cache.field(grid, self.viewpoint), grid, b.pose, self.viewpoint)
+            path = plan_path(b.cache.reaching(grid, self.viewpoint, [b.pose]), grid, b.pose, self.viewpoint)
             self.follower = PathFollower(path or [b.pose])
         wp = self.follower.waypoint(grid, b.pose, b.mission.team.speed * b.mission.dt)
         return wp, "touring"

@@ -225,6 +225,53 @@ def test_field_cache_answers_within_from_the_whole_field_when_it_has_it():
     assert np.isinf(part).sum() > np.isinf(cache.field(grid, (30.0, 10.0))).sum() and cache.computed == 3
 
 
+def test_a_field_reaching_points_reads_and_descends_as_the_whole_field_there():
+    """Sources and points anywhere on the office maps (in walls and shut rooms too): the
+    nearest point reached reads and descends as on the whole field, to the last bit, every
+    finite value is the whole field's, and a point the source cannot reach reads inf."""
+    rng = np.random.default_rng(3)
+    kinds = set()
+    for _, grid in office_grids(range(2)):
+        cache = FieldCache()
+        free = np.argwhere(~grid.occupied)
+        anywhere = np.argwhere(np.ones(grid.shape, dtype=bool))
+        for _ in range(12):
+            r, c = free[rng.integers(len(free))]
+            src = grid.center_of(int(r), int(c))
+            cells = anywhere[rng.integers(len(anywhere), size=int(rng.integers(1, 4)))]
+            pts = [grid.center_of(int(r), int(c)) for r, c in cells]
+            if rng.random() < 0.5:  # near the source: a narrow band is enough
+                pts = [(src[0] + rng.uniform(-8, 8), src[1] + rng.uniform(-8, 8)) for _ in pts]
+            whole = distance_field(grid, src)
+            got = cache.reaching(grid, src, pts)
+            finite = np.isfinite(got)
+            assert np.array_equal(got[finite], whole[finite])
+            near = min(value_at(whole, grid, p) for p in pts)
+            assert min(value_at(got, grid, p) for p in pts) == near
+            if math.isfinite(near):
+                assert np.array_equal(got[whole <= near], whole[whole <= near])
+            for p in pts:
+                if value_at(whole, grid, p) == near:  # the nearest: the descent from it
+                    assert plan_path(got, grid, p, src) == plan_path(whole, grid, p, src)
+            kinds.add("unreached" if math.isinf(near) else "band" if np.isinf(got).sum() > np.isinf(whole).sum() else "whole")
+    assert kinds == {"unreached", "band", "whole"}
+
+
+def test_a_field_reaching_a_point_is_marched_once_and_widened_only_for_a_farther_one():
+    grid = one_wall_grid()
+    cache = FieldCache()
+    src = (15.0, 10.0)
+    first = cache.reaching(grid, src, [(17.0, 10.0)])
+    assert cache.computed == 1 and np.isinf(first).any()
+    assert cache.reaching(grid, src, [(16.0, 11.0)]) is first and cache.computed == 1
+    assert cache.field(grid, src, within=2.0) is first  # a narrower band asked for: this one
+    wider = cache.reaching(grid, src, [(35.0, 30.0)])
+    assert cache.computed == 2 and math.isfinite(value_at(wider, grid, (35.0, 30.0)))
+    assert cache.reaching(grid, src, [(17.0, 10.0)]) is wider  # it replaced the first
+    whole = cache.field(grid, src)
+    assert cache.computed == 3 and cache.reaching(grid, src, [(35.0, 30.0)]) is whole
+
+
 def test_chain_feasible_is_plan_chain_ok():
     """Agents anywhere on the office maps, in walls and shut rooms too: the cheap answer is
     Alg. 1's."""

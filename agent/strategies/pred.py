@@ -38,7 +38,7 @@ import numpy as np
 from agent.chain import ChainPlan, LazyPaths
 from agent.fields import value_at
 from agent.motion import PathFollower
-from agent.paths import plan_path, point_at
+from agent.paths import Point, plan_path, point_at
 from agent.strategies.base import Strategy
 from agent.trapped import TrappedRoutine
 from protocol.comms import BASE, comm_graph, components, hop_path
@@ -238,7 +238,7 @@ class PredStrategy(Strategy):
         for j in range(b.mission.n_agents):
             if j in group or node.flags.get(j) in CONCLUDED or node.missed.get(j, -1.0) > node.poses[j][2]:
                 continue
-            d = value_at(b.cache.field(opt, node.position(j)), opt, b.pose)
+            d = value_at(b.cache.reaching(opt, node.position(j), [b.pose]), opt, b.pose)
             if math.isfinite(d) and (best is None or (d, j) < best):
                 best = (d, j)
         if best is None:
@@ -518,7 +518,7 @@ class PredStrategy(Strategy):
             if not spares:
                 break
             end = (predicted[j].paths.get(j) or [node.position(j)])[-1]
-            here = b.cache.field(grid, end)
+            here = b.cache.reaching(grid, end, [node.position(s) for s in spares])
             d, a = min((value_at(here, grid, node.position(s)), s) for s in spares)
             if not math.isfinite(d):
                 continue
@@ -574,11 +574,15 @@ class PredStrategy(Strategy):
         b = self.brain
         node = b.node
         opt = self.optimistic(grid)
-        here = b.cache.field(opt, b.pose)
+        done = ("trapped", "infeasible")
+        sought = [
+            j
+            for j in range(b.mission.n_agents)
+            if j not in group and node.flags.get(j) not in done and not self.lost(j, group)
+        ]
+        here = b.cache.reaching(opt, b.pose, [node.position(j) for j in sought])  # the nearest is all
         best = None
-        for j in range(b.mission.n_agents):
-            if j in group or node.flags.get(j) in ("trapped", "infeasible") or self.lost(j, group):
-                continue
+        for j in sought:
             d = value_at(here, opt, node.position(j))
             if math.isfinite(d) and (best is None or d < best[0]):
                 best = (d, j)
@@ -757,6 +761,12 @@ class PredStrategy(Strategy):
         a visit would tell it nothing."""
         return not self.handed_over(target, slack=0.0)
 
+    def path_on(self, grid: OccupancyGrid, to: Point) -> list[Point] | None:
+        """My path to a point: the descent from where I am reads the field of the point only
+        as far as me."""
+        b = self.brain
+        return plan_path(b.cache.reaching(grid, to, [b.pose]), grid, b.pose, to)
+
     def follow_legs(self, group: set[int]):
         """Along the legs of my route. A leg's path is on the belief, or where the belief
         has none, on the optimistic belief (an unseen door on the way is looked at, and the
@@ -771,10 +781,10 @@ class PredStrategy(Strategy):
             key = (x, y, target, b.belief.digest)
             if self.leg_follower is None or key != self.leg_key:
                 self.leg_grid = b.belief.grid
-                path = plan_path(b.cache.field(self.leg_grid, (x, y)), self.leg_grid, b.pose, (x, y))
+                path = self.path_on(self.leg_grid, (x, y))
                 if path is None:
                     self.leg_grid = self.optimistic(b.belief.grid)
-                    path = plan_path(b.cache.field(self.leg_grid, (x, y)), self.leg_grid, b.pose, (x, y))
+                    path = self.path_on(self.leg_grid, (x, y))
                 if path is None and len(self.legs) > 1:
                     if target >= 0 and target not in group:
                         b.node.missed[target] = b.t  # out of reach: replan without it

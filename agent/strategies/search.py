@@ -80,11 +80,13 @@ class SearchStrategy(PredStrategy):
                 return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
         # we search: the nearest missing agent, by the distance from the nearest member; the
         # fields are the targets' (where they were last known changes only with news of them,
-        # so a replan as the pack moves costs no FMM), read where the members are
+        # so a replan as the pack moves costs no FMM), read where the members are, and marched
+        # only as far as the nearest of them
         best = None
+        members = [node.position(a) for a in group]
         for j in reachable:
-            field = b.cache.field(search_grid, node.position(j))
-            d = min(value_at(field, search_grid, node.position(a)) for a in group)
+            field = b.cache.reaching(search_grid, node.position(j), members)
+            d = min(value_at(field, search_grid, p) for p in members)
             if math.isfinite(d) and (best is None or d < best[0]):
                 best = (d, j)
         if best is None:
