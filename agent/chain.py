@@ -72,16 +72,15 @@ def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: i
     c_range of and in line of sight with the previous one. Returns the goals (the last is
     the path's end) or a failure reason.
     """
-    samples, arc = _densify(path, grid.resolution / 2.0)
-    pos = np.asarray(samples)
-    cur, cur_s = samples[0], 0.0
+    pos, arc = _densify(path, grid.resolution / 2.0)
+    cur, cur_s = _at(pos, 0), 0.0
     goals: list[Point] = []
-    end = samples[-1]
+    end = _at(pos, -1)
     while True:
         if distance(cur, end) <= c_range and line_of_sight(grid, cur, end):
             goals.append(end)
             return goals
-        nxt = _farthest_visible(grid, samples, pos, arc, cur, cur_s, c_range)
+        nxt = _farthest_visible(grid, pos, arc, cur, cur_s, c_range)
         if nxt is None:
             return LINE_OF_SIGHT
         cur, cur_s = nxt
@@ -90,17 +89,32 @@ def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: i
             return NOT_ENOUGH_AGENTS
 
 
-def _densify(path: list[Point], step: float) -> tuple[list[Point], np.ndarray]:
-    pts: list[Point] = [path[0]]
-    arc = [0.0]
+def _densify(path: list[Point], step: float) -> tuple[np.ndarray, np.ndarray]:
+    """The path sampled at most `step` apart, each segment evenly, as an (n, 2) array, and the
+    arc length at each sample. The arithmetic of the loop it replaced, sample by sample (a +
+    (i / n) * (b - a), the arc summed in order), so the same floats to the last bit."""
+    counts, steps = [], []
     for a, b in zip(path, path[1:], strict=False):
         seg = distance(a, b)
         n = max(1, int(math.ceil(seg / step)))
-        for i in range(1, n + 1):
-            f = i / n
-            pts.append((a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])))
-            arc.append(arc[-1] + seg / n)
-    return pts, np.asarray(arc)
+        counts.append(n)
+        steps.append(seg / n)
+    if not counts:
+        return np.asarray(path[:1], dtype=float), np.zeros(1)
+    ends = np.asarray(path, dtype=float)
+    n = np.asarray(counts)
+    seg_of = np.repeat(np.arange(len(counts)), n)
+    i = np.arange(1, int(n.sum()) + 1) - np.repeat(np.cumsum(n) - n, n)  # 1..n within each segment
+    f = i / n[seg_of]
+    a, b = ends[:-1][seg_of], ends[1:][seg_of]
+    inner = a + f[:, None] * (b - a)
+    arc = np.cumsum(np.concatenate([[0.0], np.repeat(steps, n)]))  # in order, as `+=` did
+    return np.concatenate([ends[:1], inner]), arc
+
+
+def _at(pos: np.ndarray, i: int) -> Point:
+    """Sample i as a point of Python floats (what line of sight reads fastest)."""
+    return (float(pos[i, 0]), float(pos[i, 1]))
 
 
 def _circle_exit(a: Point, b: Point, centre: Point, r: float) -> Point | None:
@@ -126,36 +140,36 @@ def _circle_exit(a: Point, b: Point, centre: Point, r: float) -> Point | None:
     return None
 
 
-def _farthest_visible(grid, samples, pos, arc, cur, cur_s, c_range):
+def _farthest_visible(grid, pos, arc, cur, cur_s, c_range):
     """The farthest point ahead on the path in range and in sight of `cur`, scanning the
     stretch before the path first leaves the range disc; None when not even the next
-    sample qualifies (`pos`: the samples as an array). Galloping keeps it to O(log n)
-    line-of-sight checks."""
+    sample qualifies (`pos`: the path's samples, `arc`: their arc lengths). Galloping keeps
+    it to O(log n) line-of-sight checks."""
     start = int(np.searchsorted(arc, cur_s + 1e-9, side="left"))
-    if start >= len(samples):
+    if start >= len(pos):
         return None
     d = np.hypot(pos[start:, 0] - cur[0], pos[start:, 1] - cur[1])
     outside = np.nonzero(d > c_range)[0]
     stop = start + (int(outside[0]) if outside.size else len(d))  # first sample out of range
-    if stop == start or not line_of_sight(grid, cur, samples[start]):
+    if stop == start or not line_of_sight(grid, cur, _at(pos, start)):
         return None
     ok, step = start, 1
-    while ok + step < stop and line_of_sight(grid, cur, samples[ok + step]):
+    while ok + step < stop and line_of_sight(grid, cur, _at(pos, ok + step)):
         ok += step
         step *= 2
     hi = min(ok + step, stop)
     while hi - ok > 1:
         mid = (ok + hi) // 2
-        if line_of_sight(grid, cur, samples[mid]):
+        if line_of_sight(grid, cur, _at(pos, mid)):
             ok = mid
         else:
             hi = mid
-    if ok + 1 == stop and stop < len(samples):
+    if ok + 1 == stop and stop < len(pos):
         # the path leaves the disc next: its exact crossing point beats the last sample
-        p = _circle_exit(samples[ok], samples[stop], cur, c_range)
+        p = _circle_exit(_at(pos, ok), _at(pos, stop), cur, c_range)
         if p is not None and line_of_sight(grid, cur, p):
-            return p, float(arc[ok]) + distance(samples[ok], p)
-    return samples[ok], float(arc[ok])
+            return p, float(arc[ok]) + distance(_at(pos, ok), p)
+    return _at(pos, ok), float(arc[ok])
 
 
 def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
