@@ -253,7 +253,8 @@ def test_a_field_reaching_points_reads_and_descends_as_the_whole_field_there():
             for p in pts:
                 if value_at(whole, grid, p) == near:  # the nearest: the descent from it
                     assert plan_path(got, grid, p, src) == plan_path(whole, grid, p, src)
-            kinds.add("unreached" if math.isinf(near) else "band" if np.isinf(got).sum() > np.isinf(whole).sum() else "whole")
+            banded = np.isinf(got).sum() > np.isinf(whole).sum()
+            kinds.add("unreached" if math.isinf(near) else "band" if banded else "whole")
     assert kinds == {"unreached", "band", "whole"}
 
 
@@ -270,6 +271,31 @@ def test_a_field_reaching_a_point_is_marched_once_and_widened_only_for_a_farther
     assert cache.reaching(grid, src, [(17.0, 10.0)]) is wider  # it replaced the first
     whole = cache.field(grid, src)
     assert cache.computed == 3 and cache.reaching(grid, src, [(35.0, 30.0)]) is whole
+
+
+def test_a_path_is_sampled_as_the_plain_loop_samples_it_to_the_last_bit():
+    from agent.chain import _densify
+
+    def loop(path, step):  # the arithmetic relay placement was first written with
+        pts, arc = [path[0]], [0.0]
+        for a, b in zip(path, path[1:], strict=False):
+            seg = distance(a, b)
+            n = max(1, math.ceil(seg / step))
+            for i in range(1, n + 1):
+                f = i / n
+                pts.append((a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])))
+                arc.append(arc[-1] + seg / n)
+        return pts, arc
+
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        path = [tuple(p) for p in rng.uniform(0, 100, (int(rng.integers(1, 9)), 2)).tolist()]
+        if len(path) > 2:
+            path[2] = path[1]  # a repeated point: a segment of length 0
+        step = float(rng.choice([0.1, 0.25, 0.3]))
+        pos, arc = _densify(path, step)
+        want_pts, want_arc = loop(path, step)
+        assert [tuple(p) for p in pos.tolist()] == want_pts and arc.tolist() == want_arc
 
 
 def test_chain_feasible_is_plan_chain_ok():
