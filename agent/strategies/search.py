@@ -79,9 +79,9 @@ class SearchStrategy(PredStrategy):
                 routes = {a: [(*node.position(a), -1)] for a in group}
                 return GroupPlan(leader=b.me, k=b.k, digest=b.belief.digest, ok=True, routes=routes)
         # we search: the nearest missing agent, by the distance from the nearest member; the
-        # fields are the targets' (where they were last known changes only with news of them,
-        # so a replan as the pack moves costs no FMM), read where the members are, and marched
-        # only as far as the nearest of them
+        # fields are the targets' (where they were last known changes only with news of them),
+        # read where the members are and marched only as far as the nearest of them: a replan
+        # as the pack moves costs no FMM until the pack leaves a band, which then doubles
         best = None
         members = [node.position(a) for a in group]
         for j in reachable:
