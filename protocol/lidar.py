@@ -7,6 +7,7 @@ recovers exactly the cells the world looked at, with no rounding disagreement.
 from __future__ import annotations
 
 import math
+import threading
 from functools import lru_cache
 
 import numpy as np
@@ -72,6 +73,42 @@ def _axes(n_beams: int, step: float, range_max: float, scale: float = 1.0) -> tu
     return ox, oy
 
 
+@lru_cache(maxsize=16)
+def _chunks(n_beams: int, step: float, range_max: float, scale: float) -> tuple:
+    """The template cut into chunks of samples, (first sample, x offsets, y offsets), each
+    offset array (beams, samples of the chunk) contiguous: the beams still going are then
+    picked by whole rows (`np.take`), which numpy does far faster than a mixed index."""
+    ox, oy = _axes(n_beams, step, range_max, scale)
+    out = []
+    for s0 in range(0, ox.shape[1], _CHUNK):
+        cx, cy = np.ascontiguousarray(ox[:, s0 : s0 + _CHUNK]), np.ascontiguousarray(oy[:, s0 : s0 + _CHUNK])
+        cx.setflags(write=False)
+        cy.setflags(write=False)
+        out.append((s0, cx, cy))
+    return tuple(out)
+
+
+_scratch = threading.local()  # per thread: a bus callback may cast while the main loop does
+
+
+def _buffers(n_beams: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Work arrays for a chunk of every beam, kept and reused: a fresh array of this size per
+    step of every chunk cost more than the arithmetic done in it."""
+    bufs = getattr(_scratch, "bufs", None)
+    if bufs is None:
+        bufs = _scratch.bufs = {}
+    hit = bufs.get((n_beams, width))
+    if hit is None:
+        shape = (n_beams, width)
+        hit = bufs[(n_beams, width)] = (
+            np.empty(shape),
+            np.empty(shape),
+            np.empty(shape, np.intp),
+            np.empty(shape, bool),
+        )
+    return hit
+
+
 def _any_by_row(hit: np.ndarray) -> np.ndarray:
     """`hit.any(axis=1)` for a C-contiguous bool array, eight cells at a time: numpy's bool
     reduction along rows is four times slower than ORing the rows' 64-bit words."""
@@ -101,7 +138,7 @@ def prepare(grid: OccupancyGrid, n_beams: int, range_max: float) -> None:
     ahead of the first scan: they are kept, and a process that starts cold would otherwise
     build them during its first tick."""
     step = sample_step(grid)
-    _axes(n_beams, step, float(range_max), _scale(grid.resolution))
+    _chunks(n_beams, step, float(range_max), _scale(grid.resolution))
     _axes(n_beams, step, float(range_max))
 
 
@@ -112,24 +149,30 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     scan in a room costs a fraction of the full beams x samples array. The result is the
     same as examining every sample with `OccupancyGrid.cells_of`: the same floor((p - origin)
     / res) to the last bit (a zero origin is not subtracted, x - 0.0 being x, and a power-of-two
-    resolution is applied as a scaling by its inverse, which is exact).
+    resolution is applied as a scaling by its inverse, which is exact). The arithmetic is done
+    in place, in work arrays kept between scans.
     """
     step = sample_step(grid)
     res = grid.resolution
     scale, power_of_two = _scale(res), _power_of_two(res)
-    ox, oy = _axes(n_beams, step, float(range_max), scale)
-    n_samples = ox.shape[1]
+    chunks = _chunks(n_beams, step, float(range_max), scale)
     pad = int(np.ceil(range_max / res)) + 2
     flat, width = _padded(grid, pad)
     x0, y0 = grid.origin[0] * scale, grid.origin[1] * scale
     x, y = x * scale, y * scale
     first = np.full(n_beams, -1, dtype=np.int64)
-    live = None  # every beam, by slices, until the first chunk stops some
-    for s0 in range(0, n_samples, _CHUNK):
-        span = slice(s0, s0 + _CHUNK)
-        beams = slice(None) if live is None else live
-        cols = ox[beams, span] + x
-        rows = oy[beams, span] + y
+    live = None  # every beam until the first chunk stops some
+    for s0, ox, oy in chunks:
+        n = n_beams if live is None else live.size
+        cols, rows, flat_idx, hit = (b[:n] for b in _buffers(n_beams, ox.shape[1]))
+        if live is None:
+            np.add(ox, x, out=cols)
+            np.add(oy, y, out=rows)
+        else:
+            np.take(ox, live, axis=0, out=cols)
+            cols += x
+            np.take(oy, live, axis=0, out=rows)
+            rows += y
         for v, o in ((cols, x0), (rows, y0)):
             if o != 0.0:
                 v -= o
@@ -139,7 +182,8 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         # the flat index of the padded grid, in float: whole numbers far below 2**53 are exact
         rows *= width
         rows += cols
-        hit = flat[rows.astype(np.intp)]
+        flat_idx[...] = rows
+        np.take(flat, flat_idx, out=hit)
         got = _any_by_row(hit)
         held = np.arange(n_beams) if live is None else live
         first[held[got]] = s0 + np.argmax(hit[got], axis=1)

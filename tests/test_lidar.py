@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -253,3 +254,31 @@ def test_beams_leaving_the_grid_stop_at_its_edge_on_every_side(res, origin):
             got = lidar.cast(g, x, y, 360, 2 * max(w, h))
             assert np.isfinite(got).all()
             np.testing.assert_array_equal(got, _cast_by_cells_of(g, x, y, 360, 2 * max(w, h)))
+
+
+@pytest.mark.parametrize("res, origin", [(0.25, (0.0, 0.0)), (0.1, (0.7, -1.1))])
+def test_cast_over_many_chunks_from_several_threads_is_cells_of(res, origin):
+    """Long beams on a sparse grid, so that most go on through every chunk of samples and the
+    beams still going are picked out chunk after chunk; cast from four threads at once, as a
+    bus callback and the main loop may, since the cast works in arrays it keeps."""
+    rng = np.random.default_rng(11)
+    g = OccupancyGrid(rng.random((70, 70)) < 0.03, res, origin)
+    span = 70 * res
+    points = [(origin[0] + u * span, origin[1] + v * span) for u, v in rng.uniform(0.2, 0.8, (24, 2))]
+    range_max = 50 * res
+    want = [_cast_by_cells_of(g, x, y, 360, range_max) for x, y in points]
+    past = np.mean([w > 2 * lidar._CHUNK * lidar.sample_step(g) for w in want])
+    assert past > 0.25  # a good share of the beams go on past two chunks (inf counts)
+    assert len(lidar._chunks(360, lidar.sample_step(g), range_max, lidar._scale(res))) >= 4
+
+    def work(k: int) -> list[bool]:
+        order = np.random.default_rng(k).permutation(len(points))
+        return [
+            np.array_equal(lidar.cast(g, *points[i], 360, range_max), want[i])
+            for _ in range(6)
+            for i in order
+        ]
+
+    with ThreadPoolExecutor(4) as pool:
+        results = [ok for oks in pool.map(work, range(4)) for ok in oks]
+    assert len(results) == 4 * 6 * len(points) and all(results)
