@@ -169,9 +169,9 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
             np.add(ox, x, out=cols)
             np.add(oy, y, out=rows)
         else:
-            np.take(ox, live, axis=0, out=cols)
+            ox.take(live, axis=0, out=cols)
             cols += x
-            np.take(oy, live, axis=0, out=rows)
+            oy.take(live, axis=0, out=rows)
             rows += y
         for v, o in ((cols, x0), (rows, y0)):
             if o != 0.0:
@@ -183,10 +183,10 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         rows *= width
         rows += cols
         flat_idx[...] = rows
-        np.take(flat, flat_idx, out=hit)
+        flat.take(flat_idx, out=hit)
         got = _any_by_row(hit)
         held = np.arange(n_beams) if live is None else live
-        first[held[got]] = s0 + np.argmax(hit[got], axis=1)
+        first[held[got]] = s0 + hit[got].argmax(axis=1)
         live = held[~got]
         if live.size == 0:
             break
