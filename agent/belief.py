@@ -51,6 +51,7 @@ class Belief:
         if watch is not None:
             self._watch[watch] = True
         self._watch_cells = np.argwhere(self._watch)
+        self._watch_centres: tuple[np.ndarray, np.ndarray] | None = None  # of _watch_cells, when current
         self._grid: OccupancyGrid | None = prior
         self._digest: str | None = None
         # version vector: observer -> newest record time seen from it (held or superseded)
@@ -95,6 +96,7 @@ class Belief:
             if old is None or st > old:
                 if old is None and self._watch[r, c]:
                     self._watch[r, c] = False  # confirmed: no need to record it again
+                    self._watch_centres = None
                 self.stamps[(r, c)] = st
                 self._by_observer.setdefault(o, []).append((t, (r, c)))
                 changed.append((r, c, st[2], st[0], st[1]))
@@ -149,24 +151,30 @@ class Belief:
             recs += [(int(r), int(c), True, t, me) for r, c in cells]
         return self.merge(recs) + self.confirm(x, y, ranges, range_max, t, me)
 
+    def _pending_centres(self) -> None:
+        """Keep only the watched cells still unconfirmed, and their centres: a scan reads them
+        at every tick, and they change only when a record confirms one."""
+        cells = self._watch_cells
+        cells = self._watch_cells = cells[self._watch[cells[:, 0], cells[:, 1]]]
+        g = self.prior
+        self._watch_centres = (
+            g.origin[0] + (cells[:, 1] + 0.5) * g.resolution,
+            g.origin[1] + (cells[:, 0] + 0.5) * g.resolution,
+        )
+
     def confirm(self, x: float, y: float, ranges: np.ndarray, range_max: float, t: float, me: int):
         """Records for the watched cells a scan saw, whatever the belief says of them.
 
         Only the beams pointing at a watched cell in range, and reaching it, are examined:
         every point of a cell is within res / sqrt(2) of its centre, so a beam that stops
         more than res short of the centre never enters it."""
+        if self._watch_centres is None:
+            self._pending_centres()
         if not self._watch_cells.size:
             return []
-        cells = self._watch_cells
-        pending = self._watch[cells[:, 0], cells[:, 1]]
-        if not pending.any():
-            self._watch_cells = cells[:0]
-            return []
-        cells = self._watch_cells = cells[pending]
         g = self.prior
         res = g.resolution
-        cx = g.origin[0] + (cells[:, 1] + 0.5) * res - x
-        cy = g.origin[1] + (cells[:, 0] + 0.5) * res - y
+        cx, cy = self._watch_centres[0] - x, self._watch_centres[1] - y
         d = np.hypot(cx, cy)
         near = d <= range_max + res
         if not near.any():
