@@ -45,6 +45,7 @@ class Belief:
     def __init__(self, prior: OccupancyGrid, watch: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.prior = prior
         self.stamps: dict[Cell, Stamp] = {}
+        self._said: dict[Cell, bytes] = {}  # each stamp as the digest reads it, made once
         # cells worth a record even when seen as believed (doors: "looked at, still closed"
         # is news for a team that must not take an unseen door for an open one)
         self._watch = np.zeros(prior.shape, dtype=bool)
@@ -72,12 +73,13 @@ class Belief:
 
     @property
     def digest(self) -> str:
-        """Digest of the records held: equal digests, equal information."""
+        """Digest of the records held: equal digests, equal information. Each record's text
+        is made as it arrives: the digest is asked for after every change, of thousands."""
         if self._digest is None:
-            h = hashlib.blake2b(digest_size=8)
-            for (r, c), (t, o, occ) in sorted(self.stamps.items()):
-                h.update(f"{r},{c},{int(occ)},{t!r},{o};".encode())
-            self._digest = h.hexdigest()
+            said = self._said
+            self._digest = hashlib.blake2b(
+                b"".join([said[c] for c in sorted(said)]), digest_size=8
+            ).hexdigest()
         return self._digest
 
     def merge(self, records: Iterable[CellRecord]) -> list[CellRecord]:
@@ -98,6 +100,7 @@ class Belief:
                     self._watch[r, c] = False  # confirmed: no need to record it again
                     self._watch_centres = None
                 self.stamps[(r, c)] = st
+                self._said[(r, c)] = f"{r},{c},{int(st[2])},{st[0]!r},{o};".encode()
                 self._by_observer.setdefault(o, []).append((t, (r, c)))
                 changed.append((r, c, st[2], st[0], st[1]))
         if changed:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agent.belief import Belief, merge_records
+from agent.belief import Belief, as_records, merge_records
 from protocol.grid import OccupancyGrid
 from protocol.lidar import cast
 
@@ -57,6 +59,23 @@ def test_belief_grid_and_digest_do_not_depend_on_delivery_order(recs, rnd):
         two.merge([r])
     assert one.digest == two.digest
     assert (one.grid.occupied == two.grid.occupied).all()
+
+
+@settings(max_examples=100, deadline=None)
+@given(records, records)
+def test_digest_is_the_text_of_the_records_held(a, b):
+    """Whatever came before (records superseded, the digest asked for in between): the
+    blake2b of the records held, in cell order, as the wire's plans tell it."""
+    prior = OccupancyGrid(np.zeros((5, 5), dtype=bool))
+    one = Belief(prior)
+    one.merge(a)
+    _ = one.digest
+    one.merge(b)
+    text = b"".join(f"{r},{c},{int(o)},{t!r},{ob};".encode() for r, c, o, t, ob in as_records(one.stamps))
+    assert one.digest == hashlib.blake2b(text, digest_size=8).hexdigest()
+    fresh = Belief(prior)
+    fresh.merge(as_records(one.stamps))
+    assert fresh.digest == one.digest
 
 
 def test_newest_record_wins_and_merge_reports_only_news():
