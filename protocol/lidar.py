@@ -109,18 +109,6 @@ def _buffers(n_beams: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return hit
 
 
-def _any_by_row(hit: np.ndarray) -> np.ndarray:
-    """`hit.any(axis=1)` for a C-contiguous bool array, eight cells at a time: numpy's bool
-    reduction along rows is four times slower than ORing the rows' 64-bit words."""
-    if hit.shape[1] % 8:
-        return hit.any(axis=1)
-    words = hit.view(np.uint64)
-    acc = words[:, 0].copy()
-    for j in range(1, words.shape[1]):
-        acc |= words[:, j]
-    return acc != 0
-
-
 def _power_of_two(resolution: float) -> bool:
     return math.frexp(resolution)[0] == 0.5
 
@@ -161,6 +149,7 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
     x0, y0 = grid.origin[0] * scale, grid.origin[1] * scale
     x, y = x * scale, y * scale
     first = np.full(n_beams, -1, dtype=np.int64)
+    beam_ids = np.arange(n_beams)
     live = None  # every beam until the first chunk stops some
     for s0, ox, oy in chunks:
         n = n_beams if live is None else live.size
@@ -184,9 +173,10 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         rows += cols
         flat_idx[...] = rows
         flat.take(flat_idx, out=hit)
-        got = _any_by_row(hit)
-        held = np.arange(n_beams) if live is None else live
-        first[held[got]] = s0 + hit[got].argmax(axis=1)
+        at = hit.argmax(axis=1)  # a beam's first occupied sample in the chunk, or 0 for none
+        got = hit[beam_ids[:n], at]
+        held = beam_ids if live is None else live
+        first[held[got]] = s0 + at[got]
         live = held[~got]
         if live.size == 0:
             break
