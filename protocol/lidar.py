@@ -77,7 +77,7 @@ def _axes(n_beams: int, step: float, range_max: float, scale: float = 1.0) -> tu
 def _chunks(n_beams: int, step: float, range_max: float, scale: float) -> tuple:
     """The template cut into chunks of samples, (first sample, x offsets, y offsets), each
     offset array (beams, samples of the chunk) contiguous: the beams still going are then
-    picked by whole rows (`np.take`), which numpy does far faster than a mixed index."""
+    picked by whole rows (`take`), which numpy does far faster than a mixed index."""
     ox, oy = _axes(n_beams, step, range_max, scale)
     out = []
     for s0 in range(0, ox.shape[1], _CHUNK):
@@ -97,16 +97,16 @@ def _buffers(n_beams: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     bufs = getattr(_scratch, "bufs", None)
     if bufs is None:
         bufs = _scratch.bufs = {}
-    hit = bufs.get((n_beams, width))
-    if hit is None:
+    arrays = bufs.get((n_beams, width))
+    if arrays is None:
         shape = (n_beams, width)
-        hit = bufs[(n_beams, width)] = (
-            np.empty(shape),
-            np.empty(shape),
-            np.empty(shape, np.intp),
-            np.empty(shape, bool),
+        arrays = bufs[(n_beams, width)] = (
+            np.empty(shape),  # columns
+            np.empty(shape),  # rows, then flat indices in float
+            np.empty(shape, np.intp),  # flat indices
+            np.empty(shape, bool),  # occupied or not
         )
-    return hit
+    return arrays
 
 
 def _power_of_two(resolution: float) -> bool:
