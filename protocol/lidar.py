@@ -158,9 +158,11 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
             np.add(ox, x, out=cols)
             np.add(oy, y, out=rows)
         else:
-            ox.take(live, axis=0, out=cols)
+            # modes other than numpy's default "raise" write straight into `out` (that one goes
+            # through a buffer of its own); the indices are all in range, so none is clipped
+            ox.take(live, axis=0, out=cols, mode="clip")
             cols += x
-            oy.take(live, axis=0, out=rows)
+            oy.take(live, axis=0, out=rows, mode="clip")
             rows += y
         for v, o in ((cols, x0), (rows, y0)):
             if o != 0.0:
@@ -172,7 +174,7 @@ def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float
         rows *= width
         rows += cols
         flat_idx[...] = rows
-        flat.take(flat_idx, out=hit)
+        flat.take(flat_idx, out=hit, mode="wrap")  # a negative index wraps, as `_padded` counts on
         at = hit.argmax(axis=1)  # a beam's first occupied sample in the chunk, or 0 for none
         got = hit[beam_ids[:n], at]
         held = beam_ids if live is None else live
