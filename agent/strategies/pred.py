@@ -94,6 +94,7 @@ class PredStrategy(Strategy):
         self._stalled_since: float | None = None
         self._endorsed: GroupPlan | None = None
         self._optimistic: dict[tuple, OccupancyGrid] = {}  # by grid, and the records behind it
+        self._doors: tuple | None = None  # see _door_index
         self._no_chain: tuple[tuple, bool] | None = None  # inputs of the conclusion test, and its answer
         self._links: dict[tuple, bool] = {}  # links_hold by map and goals: asked every tick, rarely new
         self._links_seen: deque[tuple[int, frozenset[int]]] = deque()
@@ -682,32 +683,37 @@ class PredStrategy(Strategy):
         if hit is not None:
             return hit
         stamps = self.brain.belief.stamps if mine else stamps
-        opened_r, opened_c, shut_r, shut_c = [], [], [], []
-        for rows, cols in self.brain.node.each_door_cells():
-            seen = [stamps.get(cell) for cell in zip(rows.tolist(), cols.tolist(), strict=True)]
-            known = np.array([st is not None for st in seen])
-            if not known.any():
-                opened_r.append(rows)
-                opened_c.append(cols)
-            elif any(st is not None and not st[2] for st in seen):
-                opened_r.append(rows[~known])
-                opened_c.append(cols[~known])
-            else:
-                shut_r.append(rows)
-                shut_c.append(cols)
+        rows, cols, cells, starts, sizes = self._door_index()
+        seen = [stamps.get(cell) for cell in cells]
+        known = np.fromiter((st is not None for st in seen), bool, len(seen))
+        seen_free = np.fromiter((st is not None and not st[2] for st in seen), bool, len(seen))
+        # door by door, spread back over its cells: looked at at all, seen free anywhere
+        door_known = np.repeat(np.logical_or.reduceat(known, starts), sizes) if len(seen) else known
+        door_free = np.repeat(np.logical_or.reduceat(seen_free, starts), sizes) if len(seen) else known
+        shut = door_known & ~door_free
+        opened = ~door_known | (door_free & ~known)
         out = grid
-        if shut_r:
-            r, c = np.concatenate(shut_r), np.concatenate(shut_c)
-            if not grid.occupied[r, c].all():
-                out = out.with_cells(r, c, True)
-        if opened_r:
-            r, c = np.concatenate(opened_r), np.concatenate(opened_c)
-            if out.occupied[r, c].any():
-                out = out.with_cells(r, c, False)
+        if shut.any() and not grid.occupied[rows[shut], cols[shut]].all():
+            out = out.with_cells(rows[shut], cols[shut], True)
+        if opened.any() and out.occupied[rows[opened], cols[opened]].any():
+            out = out.with_cells(rows[opened], cols[opened], False)
         if len(self._optimistic) > 16:
             self._optimistic.clear()
         self._optimistic[key] = out
         return out
+
+    def _door_index(self):
+        """The cells of the building plan's doors end to end, as arrays and as (row, col)
+        keys, with where each door starts and how many cells it has (doors of no cell left
+        out: they open or shut nothing)."""
+        if self._doors is None:
+            doors = [(r, c) for r, c in self.brain.node.each_door_cells() if len(r)]
+            sizes = np.array([len(r) for r, _ in doors], dtype=np.int64)
+            rows = np.concatenate([r for r, _ in doors]) if doors else np.zeros(0, dtype=np.int64)
+            cols = np.concatenate([c for _, c in doors]) if doors else np.zeros(0, dtype=np.int64)
+            cells = list(zip(rows.tolist(), cols.tolist(), strict=True))
+            self._doors = (rows, cols, cells, np.cumsum(sizes) - sizes, sizes)
+        return self._doors
 
     def no_chain(self) -> bool:
         """The conclusion: Alg. 1 finds no chain for the whole team, every agent where it was
