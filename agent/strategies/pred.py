@@ -707,10 +707,9 @@ class PredStrategy(Strategy):
         keys, with where each door starts and how many cells it has (doors of no cell left
         out: they open or shut nothing)."""
         if self._doors is None:
-            doors = [(r, c) for r, c in self.brain.node.each_door_cells() if len(r)]
-            sizes = np.array([len(r) for r, _ in doors], dtype=np.int64)
-            rows = np.concatenate([r for r, _ in doors]) if doors else np.zeros(0, dtype=np.int64)
-            cols = np.concatenate([c for _, c in doors]) if doors else np.zeros(0, dtype=np.int64)
+            node = self.brain.node
+            rows, cols = node.door_cells()
+            sizes = np.array([len(r) for r, _ in node.each_door_cells() if len(r)], dtype=np.int64)
             cells = list(zip(rows.tolist(), cols.tolist(), strict=True))
             self._doors = (rows, cols, cells, np.cumsum(sizes) - sizes, sizes)
         return self._doors
