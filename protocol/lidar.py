@@ -64,8 +64,8 @@ def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int]:
 
 @lru_cache(maxsize=16)
 def _axes(n_beams: int, step: float, range_max: float, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """The template's x and y offsets apart, each contiguous (a chunk reads a plain slice),
-    times `scale`: a power of two, so the products are exact."""
+    """The template's x and y offsets apart, each contiguous (`seen_cells` reads them flat;
+    `cast` cuts them into chunks), times `scale`: a power of two, so the products are exact."""
     offs = _template(n_beams, step, range_max)
     ox, oy = np.ascontiguousarray(offs[..., 0] * scale), np.ascontiguousarray(offs[..., 1] * scale)
     ox.setflags(write=False)
