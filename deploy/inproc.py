@@ -85,6 +85,8 @@ def run_trial(
     # the radio process draws its losses from a generator of the trial's seed: so does this
     radio = Radio(config.team.c_range, ideal=ideal, settings=settings, rng=np.random.default_rng(config.seed))
     tick, observations = world.reset()
+    if progress is not None:
+        progress(tick.k, config.max_ticks)  # tick 0: what a run's rate is counted from
     inboxes: dict[int, list[Frame]] = {n: [] for n in [BASE, *brains]}
     kills = dict(kills or {})
     while not world.done:

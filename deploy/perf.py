@@ -53,6 +53,17 @@ def repeat(fn: Callable[[], object], repeats: int) -> list[float]:
     return out
 
 
+def loop_rate(config: RunConfig) -> tuple:
+    """An in-process trial, and its ticks per second from tick 0 to the last, as the distributed
+    run's are counted: the scenario, the agents' deployment plans (made before an agent process
+    says it is up) and the judgement of the trial's solvability are left out."""
+    from deploy.inproc import run_trial
+
+    at: list[float] = []
+    result = run_trial(config, progress=lambda _k, _total: at.append(time.perf_counter()))
+    return result, (len(at) - 1) / (at[-1] - at[0]) if len(at) > 1 else 0.0
+
+
 @contextmanager
 def timed(owner: object, name: str, sink: list, label: Callable | None = None) -> Iterator[list]:
     """Wrap `owner.name` (a method or function) so that each call appends its duration (s) to sink,
@@ -225,8 +236,8 @@ def inprocess(
         by_groups[groups].append(dt)
     rate = {}
     for strategy in ("full", "pred"):
-        r = run_trial(RunConfig(seed=seeds[0], strategy=strategy, time_limit=time_limit))
-        rate[strategy] = {"ticks": r.ticks, "wall_s": r.wall_s, "ticks_per_s": r.ticks / r.wall_s}
+        r, per_s = loop_rate(RunConfig(seed=seeds[0], strategy=strategy, time_limit=time_limit))
+        rate[strategy] = {"ticks": r.ticks, "wall_s": r.wall_s, "ticks_per_s": per_s}
     return {
         "seeds": list(seeds),
         "step_seeds": sorted({*seeds, *step_seeds}),

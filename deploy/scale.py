@@ -6,8 +6,9 @@ is the shortest, in half-metre steps, at which Alg. 1 on the prior map needs at 
 a chain needs the team (as the paper's 7 agents and 30 m need about 6); a pair where no range does
 (a 4 x 4 office has two dozen corners on its shortest route) is reported and skipped. Each pair runs
 the first seconds of one Pred trial (`window_s`) in process and, on maps up to 400 x 400 cells, as a
-distributed run; cost is wall seconds per tick. Plus, per pair, one distance field and one cold
-Alg. 1 plan of the team at its start.
+distributed run; cost is wall seconds per tick from tick 0 to the last, in both (the scenario, the
+deployment plans and the judgement of solvability are not counted). Plus, per pair, one distance
+field and one cold Alg. 1 plan of the team at its start.
 """
 
 from __future__ import annotations
@@ -98,8 +99,8 @@ def kernel_ms(config: RunConfig) -> tuple[float, float]:
 
 
 def measure(config: RunConfig, distributed: bool) -> list[dict]:
-    from deploy.inproc import run_trial
     from deploy.perf import distributed as distributed_run
+    from deploy.perf import loop_rate
     from world_sim.maps import load_map
 
     shape = load_map(config.map).walls.shape
@@ -108,10 +109,10 @@ def measure(config: RunConfig, distributed: bool) -> list[dict]:
         "map": config.map, "cells": shape[0] * shape[1], "agents": config.team.n_agents,
         "c_range": config.team.c_range, "field_ms": round(field_ms, 2), "alg1_cold_ms": round(alg1_ms, 1),
     }  # fmt: skip
-    r = run_trial(config)
+    r, per_s = loop_rate(config)
     rows = [{
         **common, "mode": "inprocess", "status": r.status, "ticks": r.ticks, "wall_s": round(r.wall_s, 2),
-        "s_per_tick": r.wall_s / max(r.ticks, 1), "ticks_per_s": r.ticks / r.wall_s, "peak_agent_mb": None,
+        "s_per_tick": 1.0 / per_s if per_s else None, "ticks_per_s": per_s, "peak_agent_mb": None,
     }]  # fmt: skip
     if distributed:
         d = distributed_run(config, startup_s=None, deadline_s=SCALE_DEADLINE_S, hang_s=SCALE_HANG_S)

@@ -4,6 +4,7 @@ asked for, and the CLI prints every figure (short trials; the distributed run on
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -76,3 +77,18 @@ def test_bench_perf_json_has_every_figure():
 def test_bench_perf_bad_input_gets_one_line(args, says):
     p = relink("bench", "perf", *args)
     assert p.returncode == 2 and says in p.stderr and "Traceback" not in p.stderr
+
+
+def test_the_in_process_rate_counts_from_tick_0_to_the_last_as_the_distributed_one_does(monkeypatch):
+    """The scenario, the deployment plans and the judgement of solvability are not ticks: a
+    judgement that takes a second makes the trial's wall time longer, not its rate lower."""
+    import deploy.inproc as inproc
+
+    config = RunConfig(seed=8, strategy="full", time_limit=1.0)
+    ks: list[int] = []
+    inproc.run_trial(config, progress=lambda k, _total: ks.append(k))
+    judge = inproc.solvable
+    monkeypatch.setattr(inproc, "solvable", lambda *a: (time.sleep(1.0), judge(*a))[1])
+    result, per_s = perf.loop_rate(config)
+    assert ks == list(range(result.ticks + 1)) and result.ticks == 5
+    assert result.wall_s > 1.0 and per_s > 2 * result.ticks / result.wall_s
