@@ -54,26 +54,82 @@ def distance_field(
 
     `within` (m): the march stops past that distance and the cells beyond read inf; the
     march accepts cells in order of distance, so the ones within are what the whole field
-    has, to the last bit (a reader that needs nothing farther pays for no more)."""
+    has, to the last bit (a reader that needs nothing farther pays for no more). Such a
+    march runs on a window of the grid round the source where the window is much smaller
+    than the grid: the marcher's set-up costs the cells it is given, not the ones it marches."""
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
         return np.full(grid.shape, np.inf)
-    res = grid.resolution
     r0, win, local, inside = _seed(grid, source)
-    # the march only reads phi's sign, and its values next to the zero level set: write the
-    # exact signed distance near the seed and a positive constant everywhere else
-    phi = np.full(grid.shape, 1.0)
-    phi[win] = np.minimum(local, 1.0)
-    narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * res  # 0: no band
-    try:
-        d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=res, narrow=narrow)
-    except ValueError:  # nothing to march into: the source cell is walled in
+    narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution  # 0: no band
+    field = None
+    if within is not None:
+        box = _window(grid, row, col, narrow + r0)
+        if box is not None:
+            field = _march(grid, box, win, local, r0, narrow)
+    if field is None:
+        field = _march(grid, (slice(0, grid.shape[0]), slice(0, grid.shape[1])), win, local, r0, narrow)
+    if field is None:  # nothing to march into: the source cell is walled in
         field = np.full(grid.shape, np.inf)
         field[row, col] = float(np.hypot(*(np.array(grid.center_of(row, col)) - source)))
         return field
-    field = np.where(np.ma.getmaskarray(d) | grid.occupied, np.inf, np.ma.getdata(d) + r0)
     # seed cells: the exact Euclidean distance is known
     field[win][inside] = local[inside] + r0
+    return field
+
+
+# cells kept between a band's marched cells and a side of its window that is not the grid's
+# own: the march writes only next to the cells it has accepted and reads at most 3 cells from
+# them (its second-order stencil), so with none accepted this near a side it needed nothing
+# beyond (the test shrinks windows to check that this is seen)
+_MARGIN = 4
+
+
+def _window(grid: OccupancyGrid, row: int, col: int, reach_m: float) -> tuple[slice, slice] | None:
+    """The window of the grid a band of `reach_m` round cell (row, col) is marched on, or None
+    where it would be most of the grid anyway. The window is a guess, a tenth wider than the
+    straight line; `_march` checks it held."""
+    h = int(np.ceil(1.1 * reach_m / grid.resolution)) + 2 * _MARGIN
+    ny, nx = grid.shape
+    rows = slice(max(row - h, 0), min(row + h + 1, ny))
+    cols = slice(max(col - h, 0), min(col + h + 1, nx))
+    if (rows.stop - rows.start) * (cols.stop - cols.start) > ny * nx // 2:
+        return None
+    return rows, cols
+
+
+def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float, narrow: float):
+    """The field marched on the grid's window `box` (the whole grid, or a band's window), inf
+    outside it; None where the march reached within `_MARGIN` cells of a side of the window
+    inside the grid (it may have needed cells beyond: march on the whole grid instead), or
+    had nothing to march into. The marcher sees the same cells in the same order, so what it
+    accepts is the same, to the last bit, as on the whole grid."""
+    rows, cols = box
+    occupied = grid.occupied[box]
+    # the march only reads phi's sign, and its values next to the zero level set: write the
+    # exact signed distance near the seed and a positive constant everywhere else
+    phi = np.full(occupied.shape, 1.0)
+    seed = (slice(win[0].start - rows.start, win[0].stop - rows.start),
+            slice(win[1].start - cols.start, win[1].stop - cols.start))  # fmt: skip
+    phi[seed] = np.minimum(local, 1.0)
+    try:
+        d = skfmm.distance(np.ma.MaskedArray(phi, occupied), dx=grid.resolution, narrow=narrow)
+    except ValueError:  # nothing to march into
+        return None
+    marched = ~(np.ma.getmaskarray(d) | occupied)
+    ny, nx = grid.shape
+    m = _MARGIN
+    if (
+        (rows.start > 0 and marched[:m].any())
+        or (rows.stop < ny and marched[-m:].any())
+        or (cols.start > 0 and marched[:, :m].any())
+        or (cols.stop < nx and marched[:, -m:].any())
+    ):
+        return None
+    if occupied.shape == grid.shape:
+        return np.where(marched, np.ma.getdata(d) + r0, np.inf)
+    field = np.full(grid.shape, np.inf)
+    field[box] = np.where(marched, np.ma.getdata(d) + r0, np.inf)
     return field
 
 

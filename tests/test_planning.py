@@ -192,6 +192,43 @@ def test_a_field_within_a_distance_is_the_whole_field_up_to_it_bit_for_bit(withi
             assert np.isinf(part[whole > within + 2.0]).all()  # and the march stopped
 
 
+def test_a_band_marched_on_a_window_is_the_band_marched_on_the_whole_grid(monkeypatch):
+    """Bands round sources anywhere on office maps (near walls and the grid's edges too) are
+    the same, to the last bit, marched on a window as on the whole grid; and where the
+    window is too small for the march (shrunk here on purpose), that is seen, and the band
+    is marched on the whole grid instead."""
+    from agent import fields
+
+    window, march = fields._window, fields._march
+    used = {"window": 0, "refused": 0}
+
+    def counted_march(grid, box, *rest):
+        out = march(grid, box, *rest)
+        if box[0].stop - box[0].start < grid.shape[0] or box[1].stop - box[1].start < grid.shape[1]:
+            used["window" if out is not None else "refused"] += 1
+        return out
+
+    def on_whole_grid(grid, source, within):
+        with monkeypatch.context() as m:
+            m.setattr(fields, "_window", lambda *a: None)
+            return distance_field(grid, source, within=within)
+
+    monkeypatch.setattr(fields, "_march", counted_march)
+    rng = np.random.default_rng(5)
+    for _, grid in office_grids(range(2)):
+        free = np.argwhere(~grid.occupied)
+        for r, c in free[rng.integers(len(free), size=8)]:
+            x, y = grid.center_of(int(r), int(c))
+            src = (x + rng.uniform(-0.24, 0.24), y + rng.uniform(-0.24, 0.24))
+            for within in (0.3, 4.0, 12.0, 30.0):
+                reference = on_whole_grid(grid, src, within)
+                assert np.array_equal(distance_field(grid, src, within=within), reference)
+                with monkeypatch.context() as m:  # a window a third of what the band needs
+                    m.setattr(fields, "_window", lambda g, r, c, reach: window(g, r, c, reach / 3))
+                    assert np.array_equal(distance_field(grid, src, within=within), reference)
+    assert used["window"] > 100 and used["refused"] > 30
+
+
 def test_reach_is_where_the_field_is_finite():
     """Random walls with diagonal gaps (where the seed circle crosses a corner), walled-in
     and in-wall sources, and the office maps: the regions give the march's reach exactly."""
