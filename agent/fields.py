@@ -87,13 +87,14 @@ _MARGIN = 4
 
 def _window(grid: OccupancyGrid, row: int, col: int, reach_m: float) -> tuple[slice, slice] | None:
     """The window of the grid a band of `reach_m` round cell (row, col) is marched on, or None
-    where it would be most of the grid anyway. The window is a guess, a tenth wider than the
-    straight line; `_march` checks it held."""
-    h = int(np.ceil(1.1 * reach_m / grid.resolution)) + 2 * _MARGIN
+    where it would be nearly the whole grid. The window is a guess: the march stays within
+    the straight line of the band's reach (the marched distance is the geodesic's, which is
+    no shorter, to within centimetres), plus a metre; `_march` checks that it held."""
+    h = int(np.ceil((reach_m + 1.0) / grid.resolution)) + 2 * _MARGIN
     ny, nx = grid.shape
     rows = slice(max(row - h, 0), min(row + h + 1, ny))
     cols = slice(max(col - h, 0), min(col + h + 1, nx))
-    if (rows.stop - rows.start) * (cols.stop - cols.start) > ny * nx // 2:
+    if (rows.stop - rows.start) * (cols.stop - cols.start) > 0.9 * ny * nx:
         return None
     return rows, cols
 
