@@ -55,8 +55,8 @@ def distance_field(
     `within` (m): the march stops past that distance and the cells beyond read inf; the
     march accepts cells in order of distance, so the ones within are what the whole field
     has, to the last bit (a reader that needs nothing farther pays for no more). Such a
-    march runs on a window of the grid round the source where the window is much smaller
-    than the grid: the marcher's set-up costs the cells it is given, not the ones it marches."""
+    march runs on a window of the grid round the source, unless that is nearly the whole grid:
+    the marcher's set-up costs every cell it is given, not only the ones it marches."""
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
         return np.full(grid.shape, np.inf)
