@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from protocol.config import RunConfig
+from protocol.results import TrialResult
 
 PERF_SEED = 8  # a trial where the team splits and Pred re-forms the chain (README's first run)
 # Pred's planning steps are timed in a trial that replans: in trial 8 the team keeps its
@@ -53,7 +54,7 @@ def repeat(fn: Callable[[], object], repeats: int) -> list[float]:
     return out
 
 
-def loop_rate(config: RunConfig) -> tuple:
+def loop_rate(config: RunConfig) -> tuple[TrialResult, float]:
     """An in-process trial, and its ticks per second from tick 0 to the last, as the distributed
     run's are counted: the scenario, the agents' deployment plans (made before an agent process
     says it is up) and the judgement of the trial's solvability are left out."""
