@@ -127,10 +127,11 @@ def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float,
         or (cols.stop < nx and marched[:, -m:].any())
     ):
         return None
-    if occupied.shape == grid.shape:
-        return np.where(marched, np.ma.getdata(d) + r0, np.inf)
+    inner = np.where(marched, np.ma.getdata(d) + r0, np.inf)
+    if inner.shape == grid.shape:
+        return inner
     field = np.full(grid.shape, np.inf)
-    field[box] = np.where(marched, np.ma.getdata(d) + r0, np.inf)
+    field[box] = inner
     return field
 
 
