@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 from agent.base_station import BaseStation
 from agent.brain import Brain
-from protocol.bootstrap import fetch_mission
-from protocol.bus import BusOptions, Delivery
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Frame, Heartbeat, Observation, RxBatch, Telemetry, Tick
+from protocol.transport.bootstrap import fetch_mission
+from protocol.transport.bus import BusOptions, Delivery
 
 log = logging.getLogger("relink.agent")
 

@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-from protocol.session import free_loopback_endpoint as free_endpoint
+from protocol.transport.session import free_loopback_endpoint as free_endpoint
 
 
 def run(*args: str) -> tuple[dict, float]:

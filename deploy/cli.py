@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from protocol.config import STRATEGIES, RadioConfig, RunConfig, TeamConfig
-from protocol.session import DEFAULT_ENDPOINT
+from protocol.transport.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
 _OPTIONS = {
@@ -127,7 +127,7 @@ def cmd_run(args) -> int:
 
 
 def _run_tls(args):
-    from protocol.security import Tls
+    from protocol.transport.security import Tls
 
     if not (args.tls_cert or args.tls_key or args.tls_ca):
         return None
@@ -155,25 +155,25 @@ def _connect(args) -> tuple[str, ...]:
 
 
 def _bus(args):
-    from protocol.bus import BusOptions
+    from protocol.transport.bus import BusOptions
 
     return BusOptions(run=args.run, connect=_connect(args), credentials=_credentials(args), tls=_tls(args))
 
 
 def _tls(args):
-    from protocol.security import Tls
+    from protocol.transport.security import Tls
 
     return Tls(ca=args.tls_ca) if getattr(args, "tls_ca", None) else None
 
 
 def _credentials(args):
-    from protocol.security import Credentials
+    from protocol.transport.security import Credentials
 
     return Credentials.load(args.credentials) if args.credentials else None
 
 
 def cmd_secrets(args) -> int:
-    from protocol.security import write_secrets
+    from protocol.transport.security import write_secrets
 
     n = args.agents if args.agents is not None else RunConfig().team.n_agents
     try:
@@ -186,7 +186,7 @@ def cmd_secrets(args) -> int:
 
 def cmd_router(args) -> int:
     from deploy.router import run_router
-    from protocol.security import Tls
+    from protocol.transport.security import Tls
 
     tls = Tls(cert=args.tls_cert, key=args.tls_key) if args.tls_cert or args.tls_key else None
     return run_router(args.listen, users_file=args.users, acl_file=args.acl, tls=tls)

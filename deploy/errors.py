@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from deploy.recording import RecordingError
 from deploy.trials import TrialError
-from protocol.security import SecurityError
-from protocol.session import SessionError
+from protocol.transport.security import SecurityError
+from protocol.transport.session import SessionError
 from world_sim.node import StartupError
 from world_sim.scenario import ScenarioError
 from world_sim.worldfile import WorldFileError

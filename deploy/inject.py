@@ -8,11 +8,11 @@ import time
 from collections.abc import Sequence
 
 from deploy.faults import due
-from protocol.bus import Bus
 from protocol.codec import encode
 from protocol.keys import Keys
 from protocol.messages import Fault, WorldState
-from protocol.security import Credentials, Tls
+from protocol.transport.bus import Bus
+from protocol.transport.security import Credentials, Tls
 
 
 class InjectError(RuntimeError):

@@ -23,15 +23,23 @@ from pathlib import Path
 from deploy.faults import due
 from deploy.inproc import Trace, trial_world
 from deploy.trials import generate, solvable
-from protocol.bus import SUPERVISED_ENV, Bus
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Fault, TrialEnd, WorldState
 from protocol.results import TrialResult
-from protocol.security import ACL_FILE, USERS_FILE, Credentials, SecurityError, Tls, agent_user, provision
-from protocol.session import DEFAULT_ENDPOINT, SessionError
+from protocol.transport.bus import SUPERVISED_ENV, Bus
+from protocol.transport.security import (
+    ACL_FILE,
+    USERS_FILE,
+    Credentials,
+    SecurityError,
+    Tls,
+    agent_user,
+    provision,
+)
+from protocol.transport.session import DEFAULT_ENDPOINT, SessionError
 
 
 class LaunchError(RuntimeError):

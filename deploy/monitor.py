@@ -15,14 +15,14 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from protocol.bootstrap import grid_of
-from protocol.bus import Bus, Delivery
 from protocol.codec import DecodeError, decode
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import LinkGraph, MapSnapshot, Telemetry, TrialEnd, WorldState
 from protocol.mission import Mission
-from protocol.security import Credentials, Tls
+from protocol.snapshot import grid_of
+from protocol.transport.bus import Bus, Delivery
+from protocol.transport.security import Credentials, Tls
 
 
 @dataclass

@@ -289,12 +289,12 @@ def distributed(
     reports it; bytes on the bus per agent per tick of radio frames sent (tx), delivered (rx)
     and observations; peak memory."""
     from deploy.launcher import LaunchOptions, launch
-    from protocol.bus import Bus
     from protocol.codec import decode
     from protocol.keys import Keys
     from protocol.messages import LinkGraph
-    from protocol.security import Credentials, write_secrets
-    from protocol.session import free_loopback_endpoint
+    from protocol.transport.bus import Bus
+    from protocol.transport.security import Credentials, write_secrets
+    from protocol.transport.session import free_loopback_endpoint
 
     ep = free_loopback_endpoint()
     n = config.team.n_agents

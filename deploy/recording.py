@@ -17,12 +17,12 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from protocol.bootstrap import grid_of
 from protocol.codec import DecodeError, decode
 from protocol.grid import OccupancyGrid
 from protocol.messages import MapSnapshot, TrialEnd, WorldState
 from protocol.mission import Mission
 from protocol.results import TrialResult
+from protocol.snapshot import grid_of
 
 
 class RecordingError(ValueError):

@@ -9,9 +9,9 @@ import signal
 import threading
 from pathlib import Path
 
-from protocol.bus import SUPERVISED_ENV
-from protocol.security import Tls
-from protocol.session import SessionError, open_session
+from protocol.transport.bus import SUPERVISED_ENV
+from protocol.transport.security import Tls
+from protocol.transport.session import SessionError, open_session
 
 
 def _acl(path: str) -> dict:

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.bootstrap import fetch_mission, grid_of
-from protocol.bus import BusOptions, Delivery
 from protocol.codec import DecodeError, decode, encode
 from protocol.comms import BASE
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import Frame, MapSnapshot, RxBatch, Tick
+from protocol.snapshot import grid_of
+from protocol.transport.bootstrap import fetch_mission
+from protocol.transport.bus import BusOptions, Delivery
 from radio.model import Radio, RadioSettings
 
 log = logging.getLogger("relink.radio")

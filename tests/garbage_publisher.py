@@ -12,10 +12,10 @@ import time
 import msgpack
 import numpy as np
 
-from protocol.bus import Bus
 from protocol.codec import MAX_PAYLOAD, encode
 from protocol.keys import Keys
 from protocol.messages import Command, Frame, RxBatch, Tick, TrialEnd
+from protocol.transport.bus import Bus
 
 
 def payloads(rng: np.random.Generator) -> list[bytes]:

@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from protocol.session import free_loopback_endpoint as free_endpoint  # noqa: F401
+from protocol.transport.session import free_loopback_endpoint as free_endpoint  # noqa: F401
 
 ROOT = Path(__file__).resolve().parents[1]
 

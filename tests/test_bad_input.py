@@ -18,7 +18,6 @@ from agent.knowledge import NodeState
 from agent.node import AgentNode, NodeOptions
 from deploy.inproc import trial_world
 from deploy.trials import generate
-from protocol.bus import Bus, Delivery
 from protocol.codec import MAX_PAYLOAD, DecodeError, decode, encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
@@ -36,6 +35,7 @@ from protocol.messages import (
     RxBatch,
     Tick,
 )
+from protocol.transport.bus import Bus, Delivery
 from radio.model import Radio
 from radio.node import RadioNode, RadioOptions
 from world_sim.node import WorldNode, WorldOptions

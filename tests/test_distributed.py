@@ -97,7 +97,7 @@ def test_door_close_changes_what_the_radio_lets_through(tmp_path):
 
     from mcap.reader import make_reader
 
-    from protocol.bootstrap import grid_of
+    from protocol.snapshot import grid_of
 
     ticks, links, maps = {}, {}, {}
     with open(rec, "rb") as fh:

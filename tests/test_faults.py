@@ -15,7 +15,7 @@ from protocol.codec import encode
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.messages import AgentPose, LinkGraph, MapSnapshot, Telemetry, WorldState
-from protocol.session import SessionError, session_config
+from protocol.transport.session import SessionError, session_config
 from world_sim.worldfile import WorldFileError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,9 +12,9 @@ import time
 import pytest
 from procs import ROOT, free_endpoint
 
-from protocol.bus import Bus
 from protocol.keys import Keys
-from protocol.security import (
+from protocol.transport.bus import Bus
+from protocol.transport.security import (
     ACL_FILE,
     USERS_FILE,
     Credentials,
@@ -23,7 +23,7 @@ from protocol.security import (
     provision,
     write_secrets,
 )
-from protocol.session import SessionError, open_session
+from protocol.transport.session import SessionError, open_session
 
 
 def test_secrets_are_private_to_their_owner(tmp_path):
@@ -248,7 +248,7 @@ def test_a_run_over_tls_gives_the_same_result_and_plain_clients_are_refused(cert
 
 
 def test_a_client_without_the_ca_cannot_reach_a_tls_router(certificates):
-    from protocol.security import Tls
+    from protocol.transport.security import Tls
 
     d = certificates
     ep = free_endpoint().replace("tcp/", "tls/")

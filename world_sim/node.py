@@ -14,14 +14,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from protocol.bootstrap import packed
-from protocol.bus import BusOptions, Delivery
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
 from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
+from protocol.snapshot import packed
+from protocol.transport.bus import BusOptions, Delivery
 from world_sim.scenario import ChangeEvent, Scenario, mission_of
 from world_sim.world import World
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import zenoh
 
-from protocol.security import Credentials, Tls
+from protocol.transport.security import Credentials, Tls
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 

@@ -21,8 +21,8 @@ import zenoh
 from protocol.codec import DecodeError, decode
 from protocol.drops import Drops
 from protocol.messages import Message
-from protocol.security import Credentials, Tls
-from protocol.session import open_session
+from protocol.transport.security import Credentials, Tls
+from protocol.transport.session import open_session
 
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("relink.bus")
