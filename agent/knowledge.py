@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,14 +48,22 @@ def _plan_body(plan: GroupPlan) -> dict:
     return _kept(_PLAN_BODIES, id(plan), lambda: (plan, plan.model_dump(mode="python")))[1]
 
 
+class Pose(NamedTuple):
+    """Where an agent was last known to be, and when (s)."""
+
+    x: float
+    y: float
+    t: float
+
+
 class NodeState:
     def __init__(self, me: int, mission: Mission) -> None:
         self.me = me
         self.mission = mission
         self.belief = Belief(mission.prior, watch=self.door_cells())
         n = mission.n_agents
-        self.poses: dict[int, tuple[float, float, float]] = {
-            i: (float(p[0]), float(p[1]), 0.0) for i, p in enumerate(mission.start)
+        self.poses: dict[int, Pose] = {
+            i: Pose(float(p[0]), float(p[1]), 0.0) for i, p in enumerate(mission.start)
         }
         self.held: dict[int, dict[int, float]] = {i: {} for i in range(-1, n)}
         self.flags: dict[int, str] = {}
@@ -68,7 +77,7 @@ class NodeState:
 
     def set_pose(self, x: float, y: float, t: float) -> None:
         if self.me >= 0:
-            self.poses[self.me] = (float(x), float(y), float(t))
+            self.poses[self.me] = Pose(float(x), float(y), float(t))
 
     def set_flag(self, status: str | None) -> None:
         if status is None:
@@ -100,9 +109,9 @@ class NodeState:
         for agent, x, y, t in pkt.team:
             if agent == self.me or not 0 <= agent < n:
                 continue
-            if t > self.poses[agent][2] or (agent not in self.heard and t >= self.poses[agent][2]):
+            if t > self.poses[agent].t or (agent not in self.heard and t >= self.poses[agent].t):
                 self.heard.add(agent)
-                self.poses[agent] = (x, y, t)
+                self.poses[agent] = Pose(x, y, t)
                 if agent in pkt.flags:
                     self.flags[agent] = pkt.flags[agent]
                 else:
@@ -197,7 +206,12 @@ class NodeState:
 
     def is_silent(self, agent: int) -> bool:
         """Found silent since its last news: its radio is taken for dead until it is heard."""
-        return self.silent.get(agent, -1.0) > self.poses[agent][2]
+        return self.silent.get(agent, -1.0) > self.poses[agent].t
+
+    def missed_since_news(self, agent: int, grace: float = 0.0) -> bool:
+        """Looked for and not found since its last news (and `grace` s after it): where it
+        was last known, or was predicted to be, it is not."""
+        return self.missed.get(agent, -1.0) > self.poses[agent].t + grace
 
     def position(self, agent: int) -> tuple[float, float]:
         x, y, _ = self.poses[agent]

@@ -164,23 +164,10 @@ class AgentNode:
             y=b.pose[1],
             waypoint=(cmd.x, cmd.y),
             status=cmd.status,
-            mode=mode_of(b, cmd),
+            mode=b.strategy.mode(cmd.status),
             step_ms=step_ms,
         )
         self.bus.publish(self.keys.agent_status(self.me), encode(tel))
-
-
-def mode_of(brain: Brain, cmd: Command) -> str:
-    """A word for monitors on what the agent is doing (the strategy may say it itself)."""
-    said = getattr(brain.strategy, "mode", None)
-    if said:
-        return str(said)
-    if cmd.status != "active":
-        return cmd.status
-    legs = getattr(brain.strategy, "legs", None) or ()
-    if legs and legs[0][2] >= 0:
-        return f"intercept {legs[0][2]}"
-    return "to goal" if legs else brain.mission.strategy
 
 
 def run_node(me: int, options: NodeOptions) -> int:

@@ -106,7 +106,7 @@ def run_trial(
             rx = decode(encode(RxBatch(k=tick.k, agent=i, frames=inboxes[i])), RxBatch)
             cmd, out = brain.step(obs, rx)
             if trace is not None:
-                trace.intercepts += sum(1 for leg in getattr(brain.strategy, "legs", ()) if leg[2] >= 0)
+                trace.intercepts += sum(1 for leg in brain.strategy.legs if leg.intercepts)
             commands[i] = decode(encode(cmd), Command)
             frames += [Frame(src=i, seq=s, k=tick.k, payload=p) for s, p in enumerate(out)]
         base_out = base.step(tick.k, RxBatch(k=tick.k, agent=BASE, frames=inboxes[BASE]))

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agent.knowledge import NodeState
+from agent.knowledge import NodeState, Pose
 from deploy.inproc import Trace, run_trial
 from protocol.codec import encode
 from protocol.config import RunConfig, TeamConfig
@@ -73,12 +73,12 @@ def test_the_cycle_fix_leaves_the_chase_to_the_group_with_the_smaller_leader():
     )  # fmt: skip
     leader_of = {0: 0, 1: 0, 2: 2}  # groups {0, 1} and {2}
     late = Brain(2, mission)
-    assert not late.strategy.cycling(1, leader_of, {2})  # nobody missed: no cycle
+    assert not late.strategy.interception.cycling(1, leader_of, {2})  # nobody missed: no cycle
     late.node.missed[0] = late.node.poses[0][2] + 1.0  # 0 looked for after its last news, missed
-    assert late.strategy.cycling(1, leader_of, {2})  # a cycle: group {2} keeps its chain
+    assert late.strategy.interception.cycling(1, leader_of, {2})  # a cycle: group {2} keeps its chain
     early = Brain(0, mission)
     early.node.missed[2] = early.node.poses[2][2] + 1.0
-    assert not early.strategy.cycling(2, leader_of, {0, 1})  # the smaller leader's group goes on
+    assert not early.strategy.interception.cycling(2, leader_of, {0, 1})  # the smaller leader's group goes on
     assert late.strategy.cycle_fix
     assert not Brain(2, replace(mission, cycle_fix=False)).strategy.cycle_fix  # --no-cycle-fix
 
@@ -99,11 +99,11 @@ def test_a_target_between_two_of_my_group_is_met_by_the_nearer_only():
         3: [(33.0, 4.0, -1)],
     }
     sent = {a: list(legs) for a, legs in routes.items()}
-    b.strategy.one_interceptor_each(routes)
+    b.strategy.interception.one_interceptor_each(routes)
     assert routes == {0: [(8.0, 4.0, -1)], 1: [(22.0, 4.0, 2), (28.0, 4.0, -1)], 3: [(33.0, 4.0, -1)]}
     # one already on its way goes on, however far: chosen afresh, the one that left alone
     # would be sent back whenever it comes in range of the other (trial 8, agent 3 killed)
-    b.strategy.one_interceptor_each(sent, on={(0, 2)})
+    b.strategy.interception.one_interceptor_each(sent, on={(0, 2)})
     assert sent == {0: [(18.0, 4.0, 2), (8.0, 4.0, -1)], 1: [(28.0, 4.0, -1)], 3: [(33.0, 4.0, -1)]}
 
 
@@ -280,7 +280,7 @@ def test_an_agent_flickering_at_the_edge_of_a_link_stays_in_the_group():
     """A link that drops for a tick does not split the group (nor replan it): the group is
     whoever was connected during the last GROUP_MEMORY ticks."""
     from agent.brain import Brain
-    from agent.strategies.pred import GROUP_MEMORY
+    from agent.strategies.group import GROUP_MEMORY
 
     occ = boxed(20, 20)
     mission = Mission(
@@ -291,7 +291,7 @@ def test_an_agent_flickering_at_the_edge_of_a_link_stays_in_the_group():
     for k, nbrs in [(1, {1}), (2, set()), (3, {1}), (4, set()), (4 + GROUP_MEMORY, set())]:
         brain.k = k
         brain.node.neighbours = nbrs
-        seen.append(brain.strategy.group())
+        seen.append(brain.strategy.view.members())
     assert seen[:4] == [{0, 1}] * 4
     assert seen[4] == {0}
 
@@ -302,7 +302,7 @@ def test_a_group_whose_member_waits_for_a_missing_neighbour_gives_up_the_whole_t
     the plan up after STALL s. Members follow their leader, so a member's stall alone
     (before session 8) left the group waiting for 2 for ever."""
     from agent.brain import Brain
-    from agent.strategies.pred import STALL, plan_id
+    from agent.strategies.teamplans import STALL, plan_id
     from protocol.messages import GroupPlan
 
     goals = {0: (4.0, 4.0), 1: (8.0, 4.0), 2: (12.0, 4.0)}
@@ -316,15 +316,15 @@ def test_a_group_whose_member_waits_for_a_missing_neighbour_gives_up_the_whole_t
     strategy = brain.strategy
     for k in (1, 2, int(STALL / mission.dt) + 3):
         brain.k = k
-        strategy.watch_for_stall(plan, {0, 1}, "arrived")
-    assert plan_id(plan) in strategy.abandoned
+        strategy.team.watch_for_stall(plan, {0, 1}, "arrived")
+    assert plan_id(plan) in strategy.team.abandoned
     # with 2 with us nothing is missing: the plan is kept
     brain2 = Brain(0, mission)
-    brain2.node.poses[2] = (*goals[2], 0.0)
+    brain2.node.poses[2] = Pose(*goals[2], 0.0)
     for k in (1, 2, int(STALL / mission.dt) + 3):
         brain2.k = k
-        brain2.strategy.watch_for_stall(plan, {0, 1, 2}, "arrived")
-    assert plan_id(plan) not in brain2.strategy.abandoned
+        brain2.strategy.team.watch_for_stall(plan, {0, 1, 2}, "arrived")
+    assert plan_id(plan) not in brain2.strategy.team.abandoned
 
 
 def test_a_spare_goes_to_look_for_a_relay_of_another_group_long_overdue_at_its_goal():
@@ -335,7 +335,7 @@ def test_a_spare_goes_to_look_for_a_relay_of_another_group_long_overdue_at_its_g
     interceptions at the path's end, timed out so)."""
     from agent.brain import Brain
     from agent.chain import ChainPlan
-    from agent.strategies.pred import OVERDUE_SLACK
+    from agent.strategies.pred.interception import OVERDUE_SLACK
 
     mission = Mission(
         OccupancyGrid(boxed(20, 100), 0.5), (2, 5), (45, 5), ((4, 5), (10, 5)), TeamConfig(n_agents=2), 0.2,
@@ -350,7 +350,7 @@ def test_a_spare_goes_to_look_for_a_relay_of_another_group_long_overdue_at_its_g
     for t in (due + OVERDUE_SLACK - 1, due + OVERDUE_SLACK + 1):
         brain.k = round(t / mission.dt)
         routes: dict = {}
-        brain.strategy.send_spares(routes, mine, {0}, {1: theirs}, {1: due}, brain.belief.grid)
+        brain.strategy.interception.send_spares(routes, mine, {0}, {1: theirs}, {1: due}, brain.belief.grid)
         seen.append(routes[0])
     assert seen[0] == [(4.0, 5.0, -1)]
     assert seen[1] == [(30.0, 5.0, 1), (4.0, 5.0, -1)]
@@ -437,4 +437,4 @@ def test_a_prepared_brain_marches_the_prior_plans_before_its_first_step_and_step
         inbox = RxBatch(k=0, agent=me, frames=[])
         assert prepared.step(observations[me], inbox) == cold.step(observations[me], inbox)
         assert prepared.cache.computed == cold.cache.computed  # the same fields, only earlier
-        assert prepared.strategy.deployment() == cold.strategy.deployment()
+        assert prepared.strategy.team.deployment() == cold.strategy.team.deployment()

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from agent.chain import ChainPlan, chain_feasible, plan_chain
 from agent.motion import PathFollower
+from agent.strategies.legs import Leg
 from protocol.messages import AgentStatus, GroupPlan
 
 if TYPE_CHECKING:
@@ -14,6 +16,7 @@ if TYPE_CHECKING:
 
 class Strategy:
     senses = True  # whether the brain turns lidar scans into records
+    legs: Sequence[Leg] = ()  # the route being followed, for monitors and traces
 
     def __init__(self, brain: Brain) -> None:
         self.brain = brain
@@ -53,6 +56,10 @@ class Strategy:
 
     def decide(self) -> tuple[tuple[float, float], AgentStatus]:
         raise NotImplementedError
+
+    def mode(self, status: AgentStatus) -> str:
+        """A word for monitors on what the agent is doing."""
+        return status if status != "active" else self.brain.mission.strategy
 
     def plan_to_tell(self) -> GroupPlan | None:
         """The group plan this agent relays (a leader's own, or the one it follows)."""
