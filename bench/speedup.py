@@ -7,7 +7,7 @@ hour (the wall time of one run against another, an hour apart, says more about t
 The revision is checked out in a temporary git worktree. Each pair runs the trials once on
 either side, in a fresh process, the side that goes first alternating from pair to pair; a
 trial is timed by the process's CPU time (`time.process_time`), as the bench's workers run it
-(`deploy.bench.run_one`, so REV must have it: session 11's code on). Prints the CPU seconds of
+(`deploy.bench.run_one`, so REV must have it). Prints the CPU seconds of
 each pair and the mean ratio; exit status 1 when any trial's result differs between the sides
 in a field other than `wall_s`.
 """

@@ -1,4 +1,4 @@
-"""`relink bench perf`: what the system costs on this machine, measured (issue 6's figures).
+"""`relink bench perf`: what the system costs on this machine, measured.
 
 Three kinds of figure, each from a function that returns plain numbers:
 

@@ -1,4 +1,4 @@
-"""`relink bench scale`: how the cost grows with the team and with the map (issue 6).
+"""`relink bench scale`: how the cost grows with the team and with the map.
 
 Teams of 7, 15, 30 and 50 agents on the office (200 x 200 cells) and on 2 x 2 and 4 x 4 offices side
 by side (400 x 400 and 800 x 800 cells, `world_sim.maps.TILED`). The communication range of each pair
