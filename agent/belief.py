@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Iterable, Mapping
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,11 +18,18 @@ from protocol.lidar import angle_increment, angle_min, cast, seen_cells
 from protocol.messages import CellRecord
 
 Cell = tuple[int, int]
-Stamp = tuple[float, int, bool]  # (t, observer, occupied): the order records are compared in
+
+
+class Stamp(NamedTuple):
+    """A cell's record without the cell, its fields in the order records are compared in."""
+
+    t: float
+    observer: int
+    occupied: bool
 
 
 def _stamp(rec: CellRecord) -> Stamp:
-    return (float(rec[3]), int(rec[4]), bool(rec[2]))
+    return Stamp(float(rec[3]), int(rec[4]), bool(rec[2]))
 
 
 def merge_records(base: Mapping[Cell, Stamp], incoming: Iterable[CellRecord]) -> dict[Cell, Stamp]:
@@ -66,7 +74,7 @@ class Belief:
             occ = self.prior.occupied.copy()
             if self.stamps:
                 cells = np.array(list(self.stamps), dtype=np.int64)
-                vals = np.array([s[2] for s in self.stamps.values()], dtype=bool)
+                vals = np.array([s.occupied for s in self.stamps.values()], dtype=bool)
                 occ[cells[:, 0], cells[:, 1]] = vals
             self._grid = self.prior.with_occupied(occ)
         return self._grid
@@ -91,7 +99,7 @@ class Belief:
             if not (0 <= r < ny and 0 <= c < nx):
                 continue
             st = _stamp(rec)
-            t, o = st[0], st[1]
+            t, o = st.t, st.observer
             if t > self.held.get(o, -1.0):
                 self.held[o] = t
             old = self.stamps.get((r, c))
@@ -100,9 +108,9 @@ class Belief:
                     self._watch[r, c] = False  # confirmed: no need to record it again
                     self._watch_centres = None
                 self.stamps[(r, c)] = st
-                self._said[(r, c)] = f"{r},{c},{int(st[2])},{st[0]!r},{o};".encode()
+                self._said[(r, c)] = f"{r},{c},{int(st.occupied)},{st.t!r},{o};".encode()
                 self._by_observer.setdefault(o, []).append((t, (r, c)))
-                changed.append((r, c, st[2], st[0], st[1]))
+                changed.append((r, c, st.occupied, st.t, st.observer))
         if changed:
             self._grid = None
             self._digest = None

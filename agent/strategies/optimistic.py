@@ -33,7 +33,7 @@ class OptimisticBelief:
         rows, cols, cells, starts, sizes = self._door_index()
         seen = [stamps.get(cell) for cell in cells]
         known = np.fromiter((st is not None for st in seen), bool, len(seen))
-        seen_free = np.fromiter((st is not None and not st[2] for st in seen), bool, len(seen))
+        seen_free = np.fromiter((st is not None and not st.occupied for st in seen), bool, len(seen))
         # door by door, spread back over its cells: looked at at all, seen free anywhere
         door_known = np.repeat(np.logical_or.reduceat(known, starts), sizes) if len(seen) else known
         door_free = np.repeat(np.logical_or.reduceat(seen_free, starts), sizes) if len(seen) else known

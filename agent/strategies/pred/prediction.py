@@ -107,9 +107,8 @@ class Prediction:
         occ = m.prior.occupied.copy()
         stamps = {}
         for (r, c), st in b.belief.stamps.items():
-            t, o, state = st
-            if t <= held.get(o, -1.0) or seen[r, c]:
-                occ[r, c] = state
+            if st.t <= held.get(st.observer, -1.0) or seen[r, c]:
+                occ[r, c] = st.occupied
                 stamps[(r, c)] = st
         return m.prior.with_occupied(occ), stamps
 
