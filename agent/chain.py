@@ -44,6 +44,20 @@ UNREACHABLE = "unreachable"  # the agents cannot reach the goals
 
 
 @dataclass(frozen=True)
+class ChainGoals:
+    """Alg. 1 l. 1-2: the chain path and the relay goals along it (the last is the mission
+    goal), or the reason there are none. They depend on the map, not on the agents."""
+
+    path: tuple[Point, ...] = ()
+    goals: tuple[Point, ...] = ()
+    reason: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.reason is None
+
+
+@dataclass(frozen=True)
 class ChainPlan:
     ok: bool
     reason: str | None
@@ -65,12 +79,11 @@ class ChainPlan:
         return polyline_length(self.paths.get(agent, ()))
 
 
-def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: int) -> list[Point] | str:
+def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: int) -> ChainGoals:
     """Greedy farthest-visible relay placement along the chain path (fewest relays).
 
     From the base, each next goal is the point farthest along the path that is within
-    c_range of and in line of sight with the previous one. Returns the goals (the last is
-    the path's end) or a failure reason.
+    c_range of and in line of sight with the previous one; the last is the path's end.
     """
     pos, arc = _densify(path, grid.resolution / 2.0)
     cur, cur_s = _at(pos, 0), 0.0
@@ -79,14 +92,14 @@ def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: i
     while True:
         if distance(cur, end) <= c_range and line_of_sight(grid, cur, end):
             goals.append(end)
-            return goals
+            return ChainGoals(tuple(path), tuple(goals))
         nxt = _farthest_visible(grid, pos, arc, cur, cur_s, c_range)
         if nxt is None:
-            return LINE_OF_SIGHT
+            return ChainGoals(tuple(path), reason=LINE_OF_SIGHT)
         cur, cur_s = nxt
         goals.append(cur)
         if len(goals) >= limit:  # the goal itself still needs one more agent
-            return NOT_ENOUGH_AGENTS
+            return ChainGoals(tuple(path), reason=NOT_ENOUGH_AGENTS)
 
 
 def _densify(path: list[Point], step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -187,7 +200,7 @@ def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
     return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
 
 
-def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache):
+def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache) -> ChainGoals:
     """Chain path and relay goals: they depend on the map, not on where the agents are, so
     they are computed once per map and kept beside its fields."""
     key = ("chain", g.digest, tuple(base), tuple(goal), c_range, n_agents, tuple(vias))
@@ -196,29 +209,25 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache):
         return hit
     path = plan_path(goal_field, g, base, goal) if g.is_free(*base) else None
     if path is None:
-        out = ((), NO_PATH)
+        out = ChainGoals(reason=NO_PATH)
     else:
-        chain = tuple(path)
-        goals = relay_goals(g, list(chain), c_range, limit=n_agents)
-        if goals == NOT_ENOUGH_AGENTS and vias:
-            found = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache)
-            if found is not None:
-                chain, goals = found
-        out = (chain, goals if isinstance(goals, str) else tuple(goals))
+        out = relay_goals(g, list(path), c_range, limit=n_agents)
+        if out.reason == NOT_ENOUGH_AGENTS and vias:
+            out = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache) or out
     if len(cache.extra) > 64:
         cache.extra.clear()
     cache.extra[key] = out
     return out
 
 
-def chain_goals(grid, base, goal, c_range, n_agents, vias=(), cache: FieldCache | None = None):
+def chain_goals(grid, base, goal, c_range, n_agents, vias=(), cache: FieldCache | None = None) -> ChainGoals:
     """Alg. 1's chain path and relay goals for a team of n_agents (or the reason there are
     none): what the map and the range alone decide."""
     cache = cache or FieldCache()
     return _chain_goals(grid, base, goal, c_range, n_agents, vias, cache.field(grid, goal), cache)
 
 
-def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache):
+def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache) -> ChainGoals | None:
     base_field = cache.field(grid, base)
     through = []
     for v in vias:
@@ -230,10 +239,9 @@ def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache):
         second = plan_path(goal_field, grid, v, goal)
         if first is None or second is None:
             continue
-        path = shortcut(grid, first[::-1] + second[1:])
-        goals = relay_goals(grid, path, c_range, limit=n_agents)
-        if not isinstance(goals, str):
-            return tuple(path), goals
+        found = relay_goals(grid, shortcut(grid, first[::-1] + second[1:]), c_range, limit=n_agents)
+        if found.ok:
+            return found
     return None
 
 
@@ -263,15 +271,16 @@ def plan_chain(
     cache = cache or FieldCache()
     g = grid
     goal_field = cache.field(g, goal)
-    chain, goals = _chain_goals(g, base, goal, c_range, len(agents), vias, goal_field, cache)
-    if not isinstance(goals, str) and vias:
+    found = _chain_goals(g, base, goal, c_range, len(agents), vias, goal_field, cache)
+    if found.ok and vias:
         # agents that cannot reach the goal (shut in) count for no relay: a chain path that
         # needs more relays than the others are is looked for through the vias, as above
         able = int(np.isfinite(values_at([goal_field], g, list(agents.values()))).sum())
-        if len(goals) > able:
-            chain, goals = _chain_goals(g, base, goal, c_range, able, vias, goal_field, cache)
-    if isinstance(goals, str):
-        return ChainPlan(False, goals, chain_path=chain)
+        if len(found.goals) > able:
+            found = _chain_goals(g, base, goal, c_range, able, vias, goal_field, cache)
+    chain, goals = found.path, found.goals
+    if not found.ok:
+        return ChainPlan(False, found.reason, chain_path=chain)
     ids = sorted(agents)
     fields = [goal_field if gj == goal else cache.field(g, gj) for gj in goals]
     cost = values_at(fields, g, [agents[a] for a in ids])
@@ -293,10 +302,10 @@ def plan_chain(
             weighed[r, others] += PIN
     pairs = assign(weighed)
     if pairs is None:
-        return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=tuple(goals))
+        return ChainPlan(False, UNREACHABLE, chain_path=chain, goals=goals)
     assignment = {ids[r]: j for r, j in pairs}
     paths = LazyPaths(g, {a: (agents[a], goals[j], fields[j]) for a, j in assignment.items()})
-    return ChainPlan(True, None, chain, tuple(goals), assignment, paths)
+    return ChainPlan(True, None, chain, goals, assignment, paths)
 
 
 def chain_feasible(
@@ -313,10 +322,10 @@ def chain_feasible(
     source, so with every agent in the region of every goal every cost is finite, and the
     assignment exists as soon as there are agents enough. Otherwise Alg. 1 decides."""
     cache = cache or FieldCache()
-    _, goals = chain_goals(grid, base, goal, c_range, len(agents), vias, cache)
-    if isinstance(goals, str):
+    found = chain_goals(grid, base, goal, c_range, len(agents), vias, cache)
+    if not found.ok:
         return False
-    if len(agents) >= len(goals) and one_region(grid, [*goals, *agents.values()], cache):
+    if len(agents) >= len(found.goals) and one_region(grid, [*found.goals, *agents.values()], cache):
         return True
     return plan_chain(grid, agents, base, goal, c_range, cache, vias).ok
 

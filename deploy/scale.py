@@ -53,9 +53,9 @@ def range_for(map_name: str, agents: int) -> tuple[float, int] | None:
     world = load_map(map_name)
     cache, grid, vias = FieldCache(), world.prior, door_centres(world)
     for c in np.arange(1.0, MAX_RANGE + 0.25, 0.5):
-        _, goals = chain_goals(grid, world.base, world.goal, float(c), 10**6, vias, cache)
-        if not isinstance(goals, str) and len(goals) <= agents - 1:
-            return float(c), len(goals)
+        found = chain_goals(grid, world.base, world.goal, float(c), 10**6, vias, cache)
+        if found.ok and len(found.goals) <= agents - 1:
+            return float(c), len(found.goals)
     return None
 
 
