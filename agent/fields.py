@@ -1,14 +1,17 @@
-"""Geodesic distance fields by the fast marching method (scikit-fmm).
+"""Geodesic distance fields by the fast marching method, on one of two backends.
 
-Obstacles are masked out of the march; cells the front cannot reach come back masked and
-are read as inf, never 0. The front is seeded with a small circle around the exact source
-point (not a single cell), so distances are measured from the point itself.
+`skfmm` (scikit-fmm, the reference) and `fast` (agent.marcher: compiled, GIL-free, costs only
+the cells it accepts). Obstacles are out of the march; cells the front cannot reach read inf,
+never 0. The front is seeded with a small circle around the exact source point (not a single
+cell), so distances are measured from the point itself.
 """
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from functools import lru_cache
+from typing import Literal
 
 import numpy as np
 import skfmm
@@ -17,6 +20,8 @@ from scipy import ndimage
 from protocol.grid import OccupancyGrid
 
 SEED_RADIUS_CELLS = 0.75  # > sqrt(2)/2: the source's own cell centre is always inside the seed
+Backend = Literal["skfmm", "fast"]
+BACKENDS: tuple[Backend, ...] = ("skfmm", "fast")
 
 
 @lru_cache(maxsize=8)
@@ -48,18 +53,22 @@ def _seed(grid: OccupancyGrid, source: tuple[float, float]):
 
 
 def distance_field(
-    grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
+    grid: OccupancyGrid, source: tuple[float, float], within: float | None = None, backend: Backend = "skfmm"
 ) -> np.ndarray:
     """Geodesic distance (m) from `source` to every cell centre; inf where unreachable.
 
     `within` (m): the march stops past that distance and the cells beyond read inf; the
     march accepts cells in order of distance, so the ones within are what the whole field
-    has, to the last bit (a reader that needs nothing farther pays for no more). Such a
-    march runs on a window of the grid round the source, unless that is nearly the whole grid:
-    the marcher's set-up costs every cell it is given, not only the ones it marches."""
+    has, to the last bit (a reader that needs nothing farther pays for no more). On `skfmm`
+    such a march runs on a window of the grid round the source, unless that is nearly the
+    whole grid: its set-up costs every cell it is given, not only the ones it marches."""
     row, col = grid.cell_of(*source)
     if grid.is_occupied_cell(row, col):
         return np.full(grid.shape, np.inf)
+    if backend == "fast":
+        return _fast_field(grid, source, within)
+    if backend != "skfmm":
+        raise ValueError(f"unknown field backend {backend!r} (known: {', '.join(BACKENDS)})")
     r0, win, local, inside = _seed(grid, source)
     narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution  # 0: no band
     field = None
@@ -75,6 +84,27 @@ def distance_field(
         return field
     # seed cells: the exact Euclidean distance is known
     field[win][inside] = local[inside] + r0
+    return field
+
+
+def _fast_field(grid: OccupancyGrid, source: tuple[float, float], within: float | None) -> np.ndarray:
+    from agent.marcher import march  # compiled on first use: not in every importer's start-up
+
+    row, col = grid.cell_of(*source)
+    r0, win, local, inside = _seed(grid, source)
+    rows, cols = np.nonzero(inside)
+    limit = math.inf if within is None else max(within - r0, 0.0) + 2 * grid.resolution + r0
+    field = march(
+        grid.occupied,
+        (rows + win[0].start).astype(np.int64),
+        (cols + win[1].start).astype(np.int64),
+        (local[inside] + r0).astype(np.float64),
+        float(grid.resolution),
+        limit,
+    )
+    if np.count_nonzero(np.isfinite(field)) <= len(rows):  # nothing to march into: walled in
+        field = np.full(grid.shape, np.inf)
+        field[row, col] = float(np.hypot(*(np.array(grid.center_of(row, col)) - source)))
     return field
 
 
@@ -194,9 +224,12 @@ class FieldCache:
     at most one per map and source, the widest asked for: a reader that needs the field
     only as far as some point pays for no more."""
 
-    def __init__(self, capacity: int = 128, max_bytes: int = 256 * 2**20) -> None:
+    def __init__(self, capacity: int = 128, max_bytes: int = 256 * 2**20, backend: Backend = "skfmm") -> None:
         """At most `capacity` fields and `max_bytes` of them (a field of an 800 x 800 map is
-        5 MB): evicting one only costs its recomputation."""
+        5 MB): evicting one only costs its recomputation. `backend` marches them."""
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown field backend {backend!r} (known: {', '.join(BACKENDS)})")
+        self.backend = backend
         self.capacity = capacity
         self.max_bytes = max_bytes
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
@@ -213,7 +246,7 @@ class FieldCache:
         f = self._cached(whole, within)
         if f is not None:
             return f
-        f = distance_field(grid, source, within)
+        f = distance_field(grid, source, within, self.backend)
         f.setflags(write=False)
         self.computed += 1
         # a field replaces the narrower band of its source: it answers all that one did
