@@ -282,7 +282,8 @@ def plan_chain(
     if not found.ok:
         return ChainPlan(False, found.reason, chain_path=chain)
     ids = sorted(agents)
-    fields = [goal_field if gj == goal else cache.field(g, gj) for gj in goals]
+    relays = iter(cache.fields(g, [gj for gj in goals if gj != goal]))  # together, where they can
+    fields = [goal_field if gj == goal else next(relays) for gj in goals]
     cost = values_at(fields, g, [agents[a] for a in ids])
     weighed = np.where(
         np.isfinite(cost), cost + TIE_BREAK * np.square(np.where(np.isfinite(cost), cost, 0)), cost

@@ -9,7 +9,9 @@ cell), so distances are measured from the point itself.
 from __future__ import annotations
 
 import math
+import os
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 from typing import Literal
 
@@ -236,6 +238,7 @@ class FieldCache:
         self._bands: dict[tuple, float] = {}  # (map, source) -> the width of its cached band
         self.computed = 0
         self.extra: dict[tuple, object] = {}  # other per-map results planners keep beside the fields
+        self._ready: dict[tuple[float, float], np.ndarray] = {}  # marched ahead by `fields`
 
     def field(
         self, grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
@@ -246,7 +249,9 @@ class FieldCache:
         f = self._cached(whole, within)
         if f is not None:
             return f
-        f = distance_field(grid, source, within, self.backend)
+        f = self._ready.get((whole[1], whole[2])) if within is None else None
+        if f is None:
+            f = distance_field(grid, source, within, self.backend)
         f.setflags(write=False)
         self.computed += 1
         # a field replaces the narrower band of its source: it answers all that one did
@@ -263,6 +268,23 @@ class FieldCache:
             if len(key) == 4:
                 del self._bands[key[:3]]
         return f
+
+    def fields(self, grid: OccupancyGrid, sources) -> list[np.ndarray]:
+        """The whole fields of several sources, as `field` gives them one by one (and cached in
+        the same order); on the fast backend the missing ones march together on threads."""
+        if self.backend == "fast":
+            missing = list(dict.fromkeys(
+                (float(s[0]), float(s[1])) for s in sources
+                if (grid.digest, float(s[0]), float(s[1])) not in self._fields
+            ))  # fmt: skip
+            if len(missing) > 1:
+                marched = _pool().map(lambda s: distance_field(grid, s, None, "fast"), missing)
+                self._ready = dict(zip(missing, marched, strict=True))
+                try:
+                    return [self.field(grid, s) for s in sources]
+                finally:
+                    self._ready = {}
+        return [self.field(grid, s) for s in sources]
 
     def _cached(self, whole: tuple, within: float | None) -> np.ndarray | None:
         key = whole
@@ -306,6 +328,14 @@ class FieldCache:
                 return f
             width *= 2
         return self.field(grid, source)
+
+
+FIELD_THREADS = min(4, os.cpu_count() or 1)  # threads a plan's fields march on (fast backend)
+
+
+@lru_cache(maxsize=1)
+def _pool() -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(FIELD_THREADS, thread_name_prefix="fields")
 
 
 @lru_cache(maxsize=4)

@@ -107,8 +107,13 @@ def planning_scene(config: RunConfig | None = None):
 
 
 def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
+    """The kernels on the default backend, and each figure again per backend, beside it
+    (`distance_field.fast`, say), timed in turns so that both see the machine's same hour."""
     from agent.chain import plan_chain
-    from agent.fields import FieldCache, distance_field
+    from agent.fields import BACKENDS, FieldCache, distance_field
+    from agent.marcher import warm
+
+    warm()  # the fast backend's compile (or cache load) is not a field's cost
 
     grid, agents, base, goal, c, seed = planning_scene(config)
     moved = {i: (x + 0.4, y) if grid.is_free(x + 0.4, y) else (x, y) for i, (x, y) in agents.items()}
@@ -119,17 +124,23 @@ def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
             plan.paths[a]
         return plan
 
-    warm_cache = FieldCache()
-    plan = full_plan(agents, warm_cache)
-    return {
+    times: dict[str, dict[str, list[float]]] = {b: defaultdict(list) for b in BACKENDS}
+    warm_caches = {b: FieldCache(backend=b) for b in BACKENDS}
+    plan = {b: full_plan(agents, warm_caches[b]) for b in BACKENDS}["skfmm"]
+    for _ in range(repeats):
+        for b in BACKENDS:
+            times[b]["distance_field"] += repeat(lambda b=b: distance_field(grid, goal, backend=b), 1)
+            times[b]["alg1_cold"] += repeat(lambda b=b: full_plan(agents, FieldCache(backend=b)), 1)
+            times[b]["alg1_warm"] += repeat(lambda b=b: full_plan(moved, warm_caches[b]), 1)
+    out = {
         "scene": {
             "seed": seed, "cells": [grid.shape[1], grid.shape[0]], "agents": len(agents),
             "goals": len(plan.goals),
         },
-        "distance_field": stats_ms(repeat(lambda: distance_field(grid, goal), repeats)),
-        "alg1_cold": stats_ms(repeat(lambda: full_plan(agents, FieldCache()), repeats)),
-        "alg1_warm": stats_ms(repeat(lambda: full_plan(moved, warm_cache), repeats)),
     }  # fmt: skip
+    for name in ("distance_field", "alg1_cold", "alg1_warm"):
+        out[name] = {**stats_ms(times["skfmm"][name]), **{b: stats_ms(times[b][name]) for b in BACKENDS}}
+    return out
 
 
 def split_team(mission, n_groups: int, rng: np.random.Generator, spread: float = 3.0):
@@ -411,6 +422,11 @@ def table_text(p: dict) -> str:
         (f"Alg. 1 plan, {sc['agents']} agents, {sc['goals']} goals, cold (ms)", cold(k["alg1_cold"])),
         ("Alg. 1 plan, warm: same map, agents moved (ms)", _ms(k["alg1_warm"])),
     ]
+    for b in [b for b in ("skfmm", "fast") if b in k["distance_field"]]:
+        rows += [
+            (f"  backend {b}: distance field / Alg. 1 cold / warm (ms, median)",
+             " / ".join(f"{k[n][b]['median_ms']:.2f}" for n in ("distance_field", "alg1_cold", "alg1_warm"))),
+        ]  # fmt: skip
     for g, s in p["pred_step"].items():
         rows.append((f"pred planning step, {g} groups, cold (ms)", cold(s["cold"])))
         rows.append((f"pred planning step, {g} groups, warm (ms)", _ms(s["warm"])))

@@ -144,3 +144,19 @@ def test_a_fast_band_is_the_whole_field_where_it_is_finite():
 def test_an_unknown_backend_is_named():
     with pytest.raises(ValueError, match="unknown field backend 'gpu'"):
         FieldCache(backend="gpu")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_fields_together_are_the_fields_one_by_one(backend):
+    """`FieldCache.fields` (on threads, for the fast backend) gives and keeps what `field`
+    gives, source by source, in the same order."""
+    grid = load_map("office").prior
+    sources = [(5.0, 5.0), (80.0, 80.0), (30.0, 60.0), (5.0, 5.0), (62.0, 20.0)]
+    together, alone = FieldCache(backend=backend), FieldCache(backend=backend)
+    together.field(grid, sources[2])
+    alone.field(grid, sources[2])
+    got = together.fields(grid, sources)
+    want = [alone.field(grid, s) for s in sources]
+    assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+    assert together.computed == alone.computed == 4
+    assert list(together._fields) == list(alone._fields)

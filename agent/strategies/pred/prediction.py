@@ -120,7 +120,7 @@ class Prediction:
             if any(a not in positions for a in plan.order) or not self.strategy.team.holds(plan, info):
                 continue
             goals = tuple(tuple(plan.goals[a]) for a in plan.order)
-            fields = [cache.field(info, g) for g in goals]
+            fields = cache.fields(info, goals)
             legs = {a: (positions[a], goals[i], fields[i]) for i, a in enumerate(plan.order)}
             assignment = {a: i for i, a in enumerate(plan.order)}
             return ChainPlan(True, None, (), goals, assignment, LazyPaths(info, legs))
