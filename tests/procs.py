@@ -13,18 +13,22 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def relink(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    """`relink ARGS` run to its end from the repository's root, its output captured as text."""
     return subprocess.run(
         [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
     )
 
 
-def start(*args: str) -> subprocess.Popen:
+def start(*args: str, new_session: bool = False) -> subprocess.Popen:
+    """`relink ARGS` started from the repository's root, its output piped as text; with
+    `new_session` it leads a process group of its own (to signal it and its children at once)."""
     return subprocess.Popen(
         [sys.executable, "-m", "deploy.cli", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         cwd=ROOT,
+        start_new_session=new_session,
     )
 
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 
 import pytest
+from procs import relink
 
 from deploy.bench import (
     COLUMNS,
@@ -164,12 +163,6 @@ def test_run_one_turns_exceptions_into_values(monkeypatch):
     kind, r, why = run_one(RunConfig(seed=0, strategy="full"))
     assert kind == "error" and why == "RuntimeError: lost"
     assert r["status"] == "error" and r["solvable"] is False  # seed 0 has no chain on the true map
-
-
-def relink(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=120
-    )
 
 
 def test_a_small_real_run_writes_csv_summary_and_figures(tmp_path):

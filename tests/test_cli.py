@@ -3,22 +3,15 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from procs import relink
 
 RESULT_FIELDS = [
     "seed", "strategy", "solvable", "status", "mission_time_s", "reconnection_time_s",
     "distance_m", "groups", "chain", "ticks", "wall_s",
 ]  # fmt: skip
-
-
-def relink(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=300, cwd=cwd
-    )
 
 
 def test_run_json_prints_one_object_with_the_result_fields():

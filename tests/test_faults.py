@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from procs import relink
 
 from deploy.faults import due, load_timeline
 from deploy.monitor import View
@@ -17,8 +14,6 @@ from protocol.keys import Keys
 from protocol.messages import AgentPose, LinkGraph, MapSnapshot, Telemetry, WorldState
 from protocol.transport.session import SessionError, session_config
 from world_sim.worldfile import WorldFileError
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_a_timeline_loads_in_time_order(tmp_path):
@@ -62,13 +57,7 @@ def test_a_bad_timeline_names_file_line_and_problem(tmp_path, entry, line, words
 def test_run_with_a_bad_timeline_is_one_line_exit_2(tmp_path):
     f = tmp_path / "t.yaml"
     f.write_text("faults:\n  - {t: 5, kind: door-close}\n")
-    p = subprocess.run(
-        [sys.executable, "-m", "deploy.cli", "run", "--faults", str(f)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=60,
-    )
+    p = relink("run", "--faults", str(f), timeout=60)
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "door-close needs `door`" in p.stderr
     assert "Traceback" not in p.stderr

@@ -7,9 +7,9 @@ import signal
 import socket
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from procs import ROOT, relink, start
+
 SCRIPT = ROOT / "examples" / "plain_subscriber.py"
 TICK = re.compile(r"^tick (.*)$")
 
@@ -49,16 +49,15 @@ def parse_ticks(out: str) -> list[dict[str, str]]:
 
 def test_plain_subscriber_follows_a_trial(tmp_path):
     endpoint, secrets = f"tcp/127.0.0.1:{free_port()}", tmp_path / "secrets"
-    cli = [sys.executable, "-m", "deploy.cli"]
-    subprocess.run([*cli, "secrets", str(secrets)], cwd=ROOT, check=True, capture_output=True)
-    run_cmd = [*cli, "run", "--seed", "8", "--strategy", "full", "--secrets", str(secrets)]
-    run_cmd += ["--listen", endpoint, "--json"]  # lockstep: the same run every time
+    relink("secrets", str(secrets)).check_returncode()
+    run_args = ["run", "--seed", "8", "--strategy", "full", "--secrets", str(secrets)]
+    run_args += ["--listen", endpoint, "--json"]  # lockstep: the same run every time
     sub_cmd = [sys.executable, str(SCRIPT), "--connect", endpoint, "--duration", "100", "--retry", "15"]
     sub_cmd += ["--credentials", str(secrets / "monitor.cred")]
     pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True, "start_new_session": True}
     procs = []
     try:
-        trial = subprocess.Popen(run_cmd, cwd=ROOT, **pipes)
+        trial = start(*run_args, new_session=True)
         procs.append(trial)
         sub = subprocess.Popen(sub_cmd, cwd=ROOT, **pipes)
         procs.append(sub)

@@ -6,11 +6,10 @@ from __future__ import annotations
 import json
 import stat
 import subprocess
-import sys
 import time
 
 import pytest
-from procs import ROOT, free_endpoint
+from procs import free_endpoint, relink, start
 
 from protocol.keys import Keys
 from protocol.transport.bus import Bus
@@ -83,9 +82,7 @@ def secured_router(tmp_path):
     """A router enforcing the ACL of run 'sec' with 3 agents; yields (endpoint, secrets dir)."""
     d = write_secrets(tmp_path / "secrets", "sec", 3)
     ep = free_endpoint()
-    cmd = [sys.executable, "-m", "deploy.cli", "router", "--listen", ep]
-    cmd += ["--users", str(d / USERS_FILE), "--acl", str(d / ACL_FILE)]
-    router = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    router = start("router", "--listen", ep, "--users", str(d / USERS_FILE), "--acl", str(d / ACL_FILE))
     try:
         # ready once the operator can open a session
         open_session("client", [ep], timeout=15, credentials=Credentials.load(d / "operator.cred")).close()
@@ -159,9 +156,9 @@ def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
 def test_results_are_the_same_with_security_on_and_off():
     out = {}
     for flag in ("--insecure", None):
-        cmd = [sys.executable, "-m", "deploy.cli", "run", "--seed", "1", "--strategy", "full", "--json"]
-        cmd += ["--listen", free_endpoint()] + ([flag] if flag else [])
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+        args = ["run", "--seed", "1", "--strategy", "full", "--json"]
+        args += ["--listen", free_endpoint()] + ([flag] if flag else [])
+        proc = relink(*args)
         assert proc.returncode == 0, proc.stderr
         result = json.loads(proc.stdout)
         result.pop("wall_s")
@@ -206,42 +203,12 @@ def certificates(tmp_path):
 def test_a_run_over_tls_gives_the_same_result_and_plain_clients_are_refused(certificates):
     d = certificates
     ep = free_endpoint().replace("tcp/", "tls/")
-    cmd = [
-        sys.executable,
-        "-m",
-        "deploy.cli",
-        "run",
-        "--seed",
-        "1",
-        "--strategy",
-        "full",
-        "--json",
-        "--listen",
-        ep,
-    ]
-    cmd += [
-        "--tls-cert",
-        str(d / "router.pem"),
-        "--tls-key",
-        str(d / "router.key"),
-        "--tls-ca",
-        str(d / "ca.pem"),
-    ]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    args = ["run", "--seed", "1", "--strategy", "full", "--json", "--listen", ep]
+    args += ["--tls-cert", str(d / "router.pem"), "--tls-key", str(d / "router.key")]
+    args += ["--tls-ca", str(d / "ca.pem")]
+    proc = relink(*args)
     assert proc.returncode == 0, proc.stderr
-    inproc = [
-        sys.executable,
-        "-m",
-        "deploy.cli",
-        "run",
-        "--inproc",
-        "--seed",
-        "1",
-        "--strategy",
-        "full",
-        "--json",
-    ]
-    plain = subprocess.run(inproc, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    plain = relink("run", "--inproc", "--seed", "1", "--strategy", "full", "--json")
     a, b = json.loads(proc.stdout), json.loads(plain.stdout)
     a.pop("wall_s"), b.pop("wall_s")
     assert a == b
