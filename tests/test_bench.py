@@ -165,6 +165,7 @@ def test_run_one_turns_exceptions_into_values(monkeypatch):
     assert r["status"] == "error" and r["solvable"] is False  # seed 0 has no chain on the true map
 
 
+@pytest.mark.e2e
 def test_a_small_real_run_writes_csv_summary_and_figures(tmp_path):
     out = tmp_path / "bench"
     p = relink(
@@ -215,6 +216,7 @@ def test_a_small_real_run_writes_csv_summary_and_figures(tmp_path):
     assert "Traceback" not in p.stderr
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     "args, says",
     [

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from procs import relink
 
+pytestmark = pytest.mark.e2e  # every test runs the CLI as a subprocess
+
 RESULT_FIELDS = [
     "seed", "strategy", "solvable", "status", "mission_time_s", "reconnection_time_s",
     "distance_m", "groups", "chain", "ticks", "wall_s",

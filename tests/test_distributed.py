@@ -14,6 +14,7 @@ from protocol.comms import BASE, comm_graph
 from protocol.messages import LinkGraph, MapSnapshot, Tick
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     "strategy, seed, loss", [("full", 8, "0"), ("pred", 8, "0"), ("search", 75, "0"), ("pred", 8, "0.3")]
 )
@@ -30,6 +31,7 @@ def test_distributed_run_equals_the_in_process_run(strategy, seed, loss, tmp_pat
     assert a["ticks"] > 1
 
 
+@pytest.mark.e2e
 def test_recording_plays_back_into_the_same_figure(tmp_path):
     ep, run_dir, rec = free_endpoint(), tmp_path / "run", tmp_path / "trial.mcap"
     p = relink(
@@ -81,6 +83,7 @@ def _linking_door(seed: int) -> str | None:
     return None
 
 
+@pytest.mark.e2e
 def test_door_close_changes_what_the_radio_lets_through(tmp_path):
     seed = next(s for s in range(8, 30) if _linking_door(s) is not None)
     door = _linking_door(seed)
@@ -158,6 +161,7 @@ def test_door_close_cuts_a_link_in_the_radio_core():
     assert graph.edges == sorted((a, b) for a in heard_after for b in heard_after[a] if a < b)
 
 
+@pytest.mark.e2e
 def test_monitor_sees_the_ticks_and_agents_of_a_running_system(tmp_path):
     ep, secrets = free_endpoint(), tmp_path / "secrets"
     assert relink("secrets", str(secrets)).returncode == 0  # credentials made before the run
@@ -183,6 +187,7 @@ def test_monitor_sees_the_ticks_and_agents_of_a_running_system(tmp_path):
     assert "SUCCESS" in mon_out  # the monitor printed the result it saw on sim/end
 
 
+@pytest.mark.e2e
 def test_an_injected_agent_kill_leaves_the_run_going_without_it(tmp_path):
     timeline = tmp_path / "faults.yaml"
     timeline.write_text("faults:\n  - {t: 2.0, kind: agent-kill, agent: 3}\n")

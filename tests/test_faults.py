@@ -54,6 +54,7 @@ def test_a_bad_timeline_names_file_line_and_problem(tmp_path, entry, line, words
     assert msg.startswith(f"{f}:{line}:") and words in msg and "\n" not in msg
 
 
+@pytest.mark.e2e
 def test_run_with_a_bad_timeline_is_one_line_exit_2(tmp_path):
     f = tmp_path / "t.yaml"
     f.write_text("faults:\n  - {t: 5, kind: door-close}\n")

@@ -49,6 +49,7 @@ def test_same_seed_gives_the_same_result():
     assert a == b
 
 
+@pytest.mark.e2e  # six whole office trials, about 10 s
 def test_a_field_cache_kept_from_trial_to_trial_changes_no_result():
     """A benchmark worker keeps its fields between trials: trials on one building share the
     prior map's (the staging plan, every agent's first plans), and the results stay the same."""

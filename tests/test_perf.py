@@ -49,6 +49,7 @@ def test_split_team_leaves_agent_0_alone_and_the_others_in_the_groups_asked_for(
     assert len(components({i: adj[i] for i in range(1, len(start))})) == n_groups - 1
 
 
+@pytest.mark.e2e
 def test_bench_perf_json_has_every_figure():
     p = relink("bench", "perf", "--json", "--repeats", "1", "--time-limit", "3", timeout=300)
     assert p.returncode == 0, p.stderr
@@ -71,6 +72,7 @@ def test_bench_perf_json_has_every_figure():
     assert f"({fields:.1f} fields)" in perf.table_text(out)
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     "args, says", [(["--repeats", "0"], "--repeats 0"), (["--time-limit", "-1"], "--time-limit -1")]
 )

@@ -8,7 +8,10 @@ import socket
 import subprocess
 import sys
 
+import pytest
 from procs import ROOT, relink, start
+
+pytestmark = pytest.mark.e2e  # a distributed trial and a client process following it
 
 SCRIPT = ROOT / "examples" / "plain_subscriber.py"
 TICK = re.compile(r"^tick (.*)$")

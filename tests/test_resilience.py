@@ -12,7 +12,10 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+import pytest
 from procs import ROOT, free_endpoint, processes_of, relink, start, without_wall
+
+pytestmark = pytest.mark.e2e  # every test runs a distributed trial
 
 
 def test_garbage_on_every_key_changes_nothing(tmp_path):

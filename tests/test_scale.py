@@ -36,6 +36,7 @@ def test_the_range_of_a_pair_is_the_shortest_that_needs_the_team():
     assert range_for("office-4x4", 7) is None  # two dozen corners: 7 agents can never do it
 
 
+@pytest.mark.e2e
 def test_bench_scale_writes_the_csv_and_the_figure(tmp_path):
     p = relink(
         "bench", "scale", "--maps", "office", "--agents", "7", "--time-limit", "1", "--no-distributed",
@@ -50,6 +51,7 @@ def test_bench_scale_writes_the_csv_and_the_figure(tmp_path):
     assert "office" in p.stdout
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize(
     "args, says",
     [(["--maps", "mall"], "--maps mall: not a built-in map"), (["--agents", "1"], "at least 2 agents")],

@@ -92,6 +92,7 @@ def secured_router(tmp_path):
         router.communicate(timeout=10)
 
 
+@pytest.mark.e2e
 def test_a_session_without_or_with_wrong_credentials_cannot_connect(secured_router):
     ep, d = secured_router
     with pytest.raises(SessionError, match="cannot open a zenoh client session"):
@@ -110,6 +111,7 @@ def drain(bus: Bus, wait: float) -> list[str]:
     return got
 
 
+@pytest.mark.e2e
 def test_an_agent_can_say_only_its_own_part(secured_router):
     """Agent 0 publishes on its own keys (they arrive: the check can fail) and on keys that are
     not its own: another agent's radio/tx, radio/rx/**, ctl/**, sim/tick. None of those arrive."""
@@ -134,6 +136,7 @@ def test_an_agent_can_say_only_its_own_part(secured_router):
     assert got.count(keys.radio_tx(0)) == 3
 
 
+@pytest.mark.e2e
 def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
     ep, d = secured_router
     keys = Keys("sec")
@@ -153,6 +156,7 @@ def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
     assert got == [keys.radio_rx(0)] * 3
 
 
+@pytest.mark.e2e
 def test_results_are_the_same_with_security_on_and_off():
     out = {}
     for flag in ("--insecure", None):
@@ -200,6 +204,7 @@ def certificates(tmp_path):
     return d
 
 
+@pytest.mark.e2e
 def test_a_run_over_tls_gives_the_same_result_and_plain_clients_are_refused(certificates):
     d = certificates
     ep = free_endpoint().replace("tcp/", "tls/")

@@ -228,6 +228,7 @@ def test_a_solvable_scene_is_never_concluded_infeasible_on_the_way():
     assert r.status == "success"
 
 
+@pytest.mark.e2e  # a whole office trial, about 14 s
 def test_a_teammate_shut_in_does_not_make_pred_conclude_infeasible():
     """Office seed 57: an obstacle shuts agent 6 in; the shortest chain on what the team first
     believes needs all 7 agents, so Alg. 1 failed and every agent concluded `infeasible` at
@@ -376,6 +377,7 @@ def test_pred_forms_the_chain_without_an_agent_whose_process_died():
     assert 2 not in [link.agent for link in dead.chain]
 
 
+@pytest.mark.e2e  # a whole office trial, about 6 s
 def test_pred_goes_on_without_a_relay_that_died_out_of_everyones_hearing():
     """Trial 8, agent 3 dies 6 s in, on its way up the corridor and out of everyone's range:
     nobody can find it silent from where it was (it may have gone anywhere since), and the
