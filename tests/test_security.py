@@ -6,11 +6,10 @@ from __future__ import annotations
 import json
 import stat
 import subprocess
-import sys
 import time
 
 import pytest
-from procs import ROOT, free_endpoint
+from procs import free_endpoint, relink, start
 
 from protocol.keys import Keys
 from protocol.transport.bus import Bus
@@ -83,9 +82,7 @@ def secured_router(tmp_path):
     """A router enforcing the ACL of run 'sec' with 3 agents; yields (endpoint, secrets dir)."""
     d = write_secrets(tmp_path / "secrets", "sec", 3)
     ep = free_endpoint()
-    cmd = [sys.executable, "-m", "deploy.cli", "router", "--listen", ep]
-    cmd += ["--users", str(d / USERS_FILE), "--acl", str(d / ACL_FILE)]
-    router = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    router = start("router", "--listen", ep, "--users", str(d / USERS_FILE), "--acl", str(d / ACL_FILE))
     try:
         # ready once the operator can open a session
         open_session("client", [ep], timeout=15, credentials=Credentials.load(d / "operator.cred")).close()
@@ -95,6 +92,7 @@ def secured_router(tmp_path):
         router.communicate(timeout=10)
 
 
+@pytest.mark.e2e
 def test_a_session_without_or_with_wrong_credentials_cannot_connect(secured_router):
     ep, d = secured_router
     with pytest.raises(SessionError, match="cannot open a zenoh client session"):
@@ -113,6 +111,7 @@ def drain(bus: Bus, wait: float) -> list[str]:
     return got
 
 
+@pytest.mark.e2e
 def test_an_agent_can_say_only_its_own_part(secured_router):
     """Agent 0 publishes on its own keys (they arrive: the check can fail) and on keys that are
     not its own: another agent's radio/tx, radio/rx/**, ctl/**, sim/tick. None of those arrive."""
@@ -137,6 +136,7 @@ def test_an_agent_can_say_only_its_own_part(secured_router):
     assert got.count(keys.radio_tx(0)) == 3
 
 
+@pytest.mark.e2e
 def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
     ep, d = secured_router
     keys = Keys("sec")
@@ -156,12 +156,13 @@ def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
     assert got == [keys.radio_rx(0)] * 3
 
 
+@pytest.mark.e2e
 def test_results_are_the_same_with_security_on_and_off():
     out = {}
     for flag in ("--insecure", None):
-        cmd = [sys.executable, "-m", "deploy.cli", "run", "--seed", "1", "--strategy", "full", "--json"]
-        cmd += ["--listen", free_endpoint()] + ([flag] if flag else [])
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+        args = ["run", "--seed", "1", "--strategy", "full", "--json"]
+        args += ["--listen", free_endpoint()] + ([flag] if flag else [])
+        proc = relink(*args)
         assert proc.returncode == 0, proc.stderr
         result = json.loads(proc.stdout)
         result.pop("wall_s")
@@ -203,45 +204,16 @@ def certificates(tmp_path):
     return d
 
 
+@pytest.mark.e2e
 def test_a_run_over_tls_gives_the_same_result_and_plain_clients_are_refused(certificates):
     d = certificates
     ep = free_endpoint().replace("tcp/", "tls/")
-    cmd = [
-        sys.executable,
-        "-m",
-        "deploy.cli",
-        "run",
-        "--seed",
-        "1",
-        "--strategy",
-        "full",
-        "--json",
-        "--listen",
-        ep,
-    ]
-    cmd += [
-        "--tls-cert",
-        str(d / "router.pem"),
-        "--tls-key",
-        str(d / "router.key"),
-        "--tls-ca",
-        str(d / "ca.pem"),
-    ]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    args = ["run", "--seed", "1", "--strategy", "full", "--json", "--listen", ep]
+    args += ["--tls-cert", str(d / "router.pem"), "--tls-key", str(d / "router.key")]
+    args += ["--tls-ca", str(d / "ca.pem")]
+    proc = relink(*args)
     assert proc.returncode == 0, proc.stderr
-    inproc = [
-        sys.executable,
-        "-m",
-        "deploy.cli",
-        "run",
-        "--inproc",
-        "--seed",
-        "1",
-        "--strategy",
-        "full",
-        "--json",
-    ]
-    plain = subprocess.run(inproc, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    plain = relink("run", "--inproc", "--seed", "1", "--strategy", "full", "--json")
     a, b = json.loads(proc.stdout), json.loads(plain.stdout)
     a.pop("wall_s"), b.pop("wall_s")
     assert a == b
