@@ -6,6 +6,7 @@ import re
 from dataclasses import dataclass
 
 _RUN = re.compile(r"[A-Za-z0-9_\-]+")
+_ID = re.compile(r"-?[0-9]+")  # a node id in a key: agents 0..N-1, the base -1
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,29 @@ class Keys:
 
     def alive(self, role: str, ident: int | str) -> str:
         return f"{self.root}/alive/{role}/{ident}"
+
+    def alive_all(self) -> str:
+        """Every liveliness token of the run (the world watches them all)."""
+        return f"{self.root}/alive/**"
+
+    # -- reading keys back: a key is taken only if its builder gives it again ------------
+    def parse_alive(self, key: str) -> tuple[str, int] | None:
+        """(role, id) of a liveliness token of this run; None for any other key."""
+        rest, _, ident = key.rpartition("/")
+        role = rest.rpartition("/")[2]
+        if not role or not _ID.fullmatch(ident) or self.alive(role, int(ident)) != key:
+            return None
+        return role, int(ident)
+
+    def node_of(self, key: str) -> int | None:
+        """The node id a per-node key of this run names (`sim/obs`, `sim/cmd`, `radio/tx`,
+        `radio/rx`, `agent/<id>/status`, `agent/<id>/beat`); None for any other key. A node
+        checks with it that a message came on the key of the sender it names."""
+        per_node = (self.obs, self.cmd, self.radio_tx, self.radio_rx, self.agent_status, self.heartbeat)
+        for part in key.split("/")[2:]:  # after relink/<run>: a run id may be all digits
+            if _ID.fullmatch(part) and any(build(int(part)) == key for build in per_node):
+                return int(part)
+        return None
 
     def all(self) -> str:
         return f"{self.root}/**"

@@ -134,3 +134,53 @@ def test_protocol_md_names_every_key():
     for key in (k.radio_tx("<node>"), k.radio_rx("<node>"), k.radio_links(), k.agent_status("<agent>")):
         assert f"`{key}`" in text
     assert f"`{k.ctl('fault')}`" in text and f"`{k.alive('<role>', '<id>')}`" in text
+
+
+PER_NODE = ("obs", "cmd", "radio_tx", "radio_rx", "agent_status", "heartbeat")
+
+
+def test_liveliness_tokens_read_back_to_role_and_id():
+    k = Keys("trial-7_b")
+    assert k.alive_all() == "relink/trial-7_b/alive/**"
+    for role, ident in (("world", 0), ("radio", 0), ("base", -1), ("agent", 0), ("agent", 12)):
+        assert k.parse_alive(k.alive(role, ident)) == (role, ident)
+    foreign = [
+        Keys("other").alive("agent", 3),  # another run's
+        k.alive("agent", "*"),
+        k.alive("agent", "03"),  # not the id's decimal form
+        "relink/trial-7_b/alive/agent",
+        "relink/trial-7_b/alive//3",
+        "relink/trial-7_b/alive/a/b/3",
+        k.cmd(3),
+    ]
+    assert [k.parse_alive(key) for key in foreign] == [None] * len(foreign)
+
+
+def test_a_per_node_key_names_its_node():
+    k = Keys("trial-7_b")
+    for name in PER_NODE:
+        for node in (-1, 0, 12):
+            assert k.node_of(getattr(k, name)(node)) == node, name
+    foreign = [
+        Keys("other").cmd(3),
+        k.cmd("*"),
+        k.cmd("-0"),
+        k.tick(),
+        k.radio_links(),
+        k.alive("agent", 3),
+        k.obs(3) + "/x",
+        "relink/trial-7_b/agent/beat",
+        "relink/trial-7_b/agent//beat",
+    ]
+    assert [k.node_of(key) for key in foreign] == [None] * len(foreign)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.from_regex(VALID_RUN, fullmatch=True), st.integers(-1, 10**6), st.sampled_from(PER_NODE))
+def test_keys_read_back_in_any_run(run, node, name):
+    """A run id may itself look like a node id (`relink/7/sim/obs/7`): reading a key back
+    takes it apart by its builder, not by position."""
+    k = Keys(run)
+    assert k.node_of(getattr(k, name)(node)) == node
+    assert k.parse_alive(k.alive("agent", node)) == ("agent", node)
+    assert Keys(run + "x").node_of(getattr(k, name)(node)) is None
