@@ -20,6 +20,7 @@ from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
+from protocol.lockstep import AgentLost
 from protocol.messages import Command, Fault, Frame, Observation, RxBatch
 from protocol.results import TrialResult
 from radio.model import Radio, RadioSettings
@@ -93,9 +94,9 @@ def run_trial(
         for i in [i for i, k in kills.items() if k <= tick.k]:
             del kills[i]
             brains.pop(i, None)
-            world.inject("agent-dead", f"agent={i}")
+            world.inject(AgentLost(i))
             radio.apply(Fault(kind="radio-off", agent=i))
-            world.inject("radio-off", f"agent={i}")
+            world.inject(Fault(kind="radio-off", agent=i))
         if trace is not None:
             trace.positions.append([world.positions[i] for i in sorted(world.positions)])
         frames: list[Frame] = []

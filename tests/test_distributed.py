@@ -131,7 +131,7 @@ def test_door_close_cuts_a_link_in_the_radio_core():
     from deploy.inproc import trial_world
     from deploy.trials import generate
     from protocol.config import RunConfig
-    from protocol.messages import Frame
+    from protocol.messages import Fault, Frame
     from radio.model import Radio
     from world_sim.world import World
 
@@ -145,9 +145,7 @@ def test_door_close_cuts_a_link_in_the_radio_core():
     frames = [Frame(src=n, seq=0, k=0, payload=b"x") for n in positions]
     radio = Radio(config.team.c_range)
     before, _ = radio.step(1, frames, positions, world.truth)
-    from world_sim.scenario import ChangeEvent
-
-    world.inject("door-close", f"door={door}", ChangeEvent(0.0, "door-close", door=door))
+    world.inject(Fault(kind="door-close", door=door))
     world.step({})
     after, graph = radio.step(2, frames, positions, world.truth)
     heard = {n: {f.src for f in v} for n, v in before.items()}

@@ -1,22 +1,28 @@
 """The lockstep core (protocol.lockstep) that the in-process runner and the node shells both
-drive."""
+drive, and the World's record of the events it hands on."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from protocol.comms import BASE
+from protocol.config import RunConfig
 from protocol.grid import OccupancyGrid
 from protocol.lockstep import (
     AgentBack,
     AgentLost,
     NodeSide,
+    RadioRestart,
     RadioSide,
     WorldSide,
     frames_of,
 )
 from protocol.messages import AgentPose, Command, Fault, Observation, RxBatch, Tick
 from radio.model import Radio
+from world_sim.scenario import Scenario
+from world_sim.world import World
+from world_sim.worldmap import Door, WorldMap
 
 OPEN = OccupancyGrid(np.zeros((100, 100), dtype=bool), 0.5, (0.0, 0.0))
 BASE_AT = (1.0, 25.0)
@@ -161,3 +167,50 @@ def test_a_node_suffers_the_faults_aimed_at_it_once():
     faults = [Fault(kind="agent-freeze", agent=1, seconds=1.0, k=3), Fault(kind="agent-kill", agent=2, k=3)]
     assert side.heard(tick(3, faults=faults)) == faults[:1]
     assert side.heard(tick(3, faults=faults)) == []  # said again (a radio restarted)
+
+
+# -- what the World records ------------------------------------------------------------------
+@pytest.fixture
+def world() -> World:
+    occ = np.zeros((40, 40), dtype=bool)
+    occ[:, 20:22] = True
+    occ[10:18, 20:22] = False
+    plan = WorldMap("w", OccupancyGrid(occ, 0.5), (Door("d", (10.0, 5.0, 1.0, 4.0), True),), (2, 2), (18, 18))
+    w = World(Scenario(plan, (), ((3.0, 3.0), (4.0, 4.0)), 0), RunConfig())
+    w.reset()
+    return w
+
+
+def test_the_world_records_each_event_as_the_result_lists_it(world):
+    events = [
+        Fault(kind="door-close", door="d"),
+        Fault(kind="obstacle", rect=(4.0, 4.0, 1.0, 1.0)),
+        Fault(kind="agent-freeze", agent=1, seconds=5.0),
+        Fault(kind="partition", sides=[[0], [1, -1]]),
+        AgentLost(0),
+        AgentLost(1, hung=True),
+        AgentBack(1),
+        RadioRestart(3),
+    ]
+    for event in events:
+        world.inject(event)
+    assert [(r.kind, r.detail) for r in world.faults] == [
+        ("door-close", "door=d"),
+        ("obstacle", "rect=(4.0, 4.0, 1.0, 1.0)"),
+        ("agent-freeze", "agent=1 seconds=5.0"),
+        ("partition", "sides=[[0], [1, -1]]"),
+        ("agent-dead", "agent=0"),
+        ("agent-hung", "agent=1"),
+        ("agent-back", "agent=1"),
+        ("radio-restart", "k=3"),
+    ]
+    assert world.lost == {0}
+    version = world.map_version
+    world.step({})
+    assert world.map_version == version + 1 and not world.truth.is_free(10.5, 7.0)  # the door shut
+
+
+def test_a_door_the_map_lacks_is_refused_and_not_recorded(world):
+    with pytest.raises(ValueError, match="unknown door"):
+        world.inject(Fault(kind="door-open", door="nope"))
+    assert world.faults == []

@@ -18,11 +18,12 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
+from protocol.lockstep import AgentBack, AgentLost, RadioRestart
 from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
 from protocol.snapshot import packed
 from protocol.transport.bus import BusOptions, Delivery
-from world_sim.scenario import ChangeEvent, Scenario, mission_of
+from world_sim.scenario import Scenario, mission_of
 from world_sim.world import World
 
 log = logging.getLogger("relink.world")
@@ -53,11 +54,6 @@ def snapshot(world: World) -> MapSnapshot:
         origin=tuple(g.origin),
         occupied=packed(g),
     )
-
-
-def fault_detail(f: Fault) -> str:
-    fields = f.model_dump(exclude={"kind", "k"}, exclude_none=True)
-    return " ".join(f"{name}={value}" for name, value in fields.items())
 
 
 class WorldNode:
@@ -187,7 +183,7 @@ class WorldNode:
             if cmd is not None and cmd.agent not in self.dead:
                 commands[cmd.agent] = cmd
         log.warning("tick %d: a radio is back; the trial goes on", k)
-        self.world.inject("radio-restart", f"k={k}")
+        self.world.inject(RadioRestart(k))
         return not self.stopped
 
     def _catch_hung(self, k: int) -> None:
@@ -209,7 +205,7 @@ class WorldNode:
                     "tick %d: agent %d is not responding (%s): it stays where it is, radio off", k, i, why
                 )
                 self.dead.add(i)
-                self.world.inject("agent-hung", f"agent={i}")
+                self.world.inject(AgentLost(i, hung=True))
                 self._take_fault(Fault(kind="radio-off", agent=i))
 
     def _beat(self, d: Delivery) -> None:
@@ -225,7 +221,7 @@ class WorldNode:
             # a process that was stopped and runs again, or a new one (--rejoin) for a lost agent
             log.warning("agent %d is responding again: it rejoins the trial, radio on", i)
             self.dead.discard(i)
-            self.world.inject("agent-back", f"agent={i}")
+            self.world.inject(AgentBack(i))
             self._take_fault(Fault(kind="radio-on", agent=i))
 
     def _handle(self, d: Delivery, k: int | None) -> Command | None:
@@ -240,7 +236,7 @@ class WorldNode:
                 if role == "agent" and ident.isdigit() and int(ident) not in self.dead:
                     self.dead.add(int(ident))
                     log.warning("agent %s is gone (liveliness lost): it stays where it is, radio off", ident)
-                    self.world.inject("agent-dead", f"agent={ident}")
+                    self.world.inject(AgentLost(int(ident)))
                     self._take_fault(Fault(kind="radio-off", agent=int(ident)))
             return None
         if d.tag == "beat":
@@ -270,13 +266,8 @@ class WorldNode:
     def _take_fault(self, f: Fault) -> None:
         """Record a fault as it arrives; it applies from the next tick (map faults change the
         truth in the next step, the others reach the radio in the next Tick)."""
-        event = None
-        if f.kind in ("door-close", "door-open") and f.door is not None:
-            event = ChangeEvent(self.world.t, f.kind, door=f.door)
-        elif f.kind == "obstacle" and f.rect is not None:
-            event = ChangeEvent(self.world.t, "obstacle", rect=f.rect)
         try:
-            self.world.inject(f.kind, fault_detail(f), event)
+            self.world.inject(f)
         except ValueError as exc:
             log.warning("fault %s ignored: %s", f.kind, exc)
             return

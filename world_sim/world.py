@@ -16,13 +16,23 @@ import numpy as np
 from protocol.config import RunConfig
 from protocol.geometry import advance, distance
 from protocol.lidar import angle_increment, angle_min, cast
-from protocol.messages import AgentPose, CellRecord, Command, Observation, Tick
+from protocol.lockstep import AgentBack, AgentLost, WorldEvent
+from protocol.messages import AgentPose, CellRecord, Command, Fault, Observation, Tick
 from protocol.results import ChainLink, FaultRecord, Groups, TrialResult
 from world_sim.metrics import MetricsTracker
 from world_sim.scenario import ChangeEvent, Scenario
 
 WORLD_OBSERVER = -2  # observer id of records the world reveals to the Full baseline
 CONCLUDED = ("infeasible", "trapped")
+
+
+def detail_of(event: WorldEvent) -> str:
+    """The text a record of the result gives an event: a fault's fields but its kind and
+    tick (`door=d3`, `agent=2 seconds=5.0`), an agent's id, a restart's tick."""
+    if isinstance(event, Fault):
+        fields = event.model_dump(exclude={"kind", "k"}, exclude_none=True)
+        return " ".join(f"{name}={value}" for name, value in fields.items())
+    return event.detail
 
 
 class World:
@@ -78,18 +88,33 @@ class World:
         frames_sent = {i: c.frames_sent for i, c in sorted(commands.items())}
         return self._tick(frames_sent), self._observations()
 
-    def inject(self, kind: str, detail: str = "", event: ChangeEvent | None = None) -> None:
-        """Record a fault injected now; a map fault (`event`) changes the truth on the next step."""
-        self.faults.append(FaultRecord(k=self.k, t=self.t, kind=kind, detail=detail))
-        if kind in ("agent-dead", "agent-hung", "agent-back"):
-            agent = int(detail.removeprefix("agent="))
-            (self.lost.discard if kind == "agent-back" else self.lost.add)(agent)
-        if event is not None:
-            if event.kind in ("door-close", "door-open") and event.door not in self.scenario.world.door_names:
-                raise ValueError(f"unknown door {event.door!r}")
+    def inject(self, event: WorldEvent) -> None:
+        """Record an event of the run now, as the result's `faults` list it: an injected fault
+        (a door or obstacle changes the truth on the next step; the others are the radio's
+        and the agents'), an agent lost or back (a lost one relays nothing in the chain), a
+        radio restart. A door fault naming no door of the map raises ValueError, unrecorded."""
+        change = self._change_of(event)
+        self.faults.append(FaultRecord(k=self.k, t=self.t, kind=event.kind, detail=detail_of(event)))
+        if isinstance(event, AgentLost):
+            self.lost.add(event.agent)
+        elif isinstance(event, AgentBack):
+            self.lost.discard(event.agent)
+        if change is not None:
             pending = self._events[self._next_event :]
-            at = self._next_event + sum(1 for e in pending if e.t <= event.t)
-            self._events.insert(at, ChangeEvent(self.t, event.kind, event.door, event.rect))
+            at = self._next_event + sum(1 for e in pending if e.t <= change.t)
+            self._events.insert(at, change)
+
+    def _change_of(self, event: WorldEvent) -> ChangeEvent | None:
+        """The change of the map a fault makes, now."""
+        if not isinstance(event, Fault):
+            return None
+        if event.kind in ("door-close", "door-open") and event.door is not None:
+            if event.door not in self.scenario.world.door_names:
+                raise ValueError(f"unknown door {event.door!r}")
+            return ChangeEvent(self.t, event.kind, door=event.door)
+        if event.kind == "obstacle" and event.rect is not None:
+            return ChangeEvent(self.t, "obstacle", rect=event.rect)
+        return None
 
     # -- internals ---------------------------------------------------------------------
     @property
