@@ -9,16 +9,15 @@ from __future__ import annotations
 
 import logging
 import time
-from collections import Counter, defaultdict
 from dataclasses import dataclass
 
 import numpy as np
 
 from protocol.codec import DecodeError, decode, encode
-from protocol.comms import BASE
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
-from protocol.messages import Frame, MapSnapshot, RxBatch, Tick
+from protocol.lockstep import RadioSide
+from protocol.messages import Frame, MapSnapshot, Tick
 from protocol.snapshot import grid_of
 from protocol.transport.bootstrap import fetch_mission
 from protocol.transport.bus import BusOptions, Delivery
@@ -40,11 +39,8 @@ class RadioNode:
     def __init__(self, options: RadioOptions) -> None:
         self.options = options
         self.keys = Keys(options.bus.run)
-        self.frames: dict[int, list[Frame]] = defaultdict(list)  # by the tick they were sent in
         self.maps: dict[int, OccupancyGrid] = {}
-        self.ticks: list[Tick] = []
         self.ended = False
-        self.delivered = -1  # the last tick delivered
         self.joined_k = -1  # the tick being collected when it started (a restart mid-trial)
 
     def run(self) -> int:
@@ -56,13 +52,13 @@ class RadioNode:
             bus.subscribe(keys.map(), "map")
             bus.watch_alive(keys.alive("world", "*"), "world")
             mission = fetch_mission(bus, keys)
-            self.base = mission.base
-            self.radio = Radio(
+            radio = Radio(
                 mission.team.c_range,
                 ideal=mission.strategy == "full",
                 settings=self.options.settings,
                 rng=np.random.default_rng(self.options.seed),
             )
+            self.lockstep = RadioSide(radio, mission.base)
             snap = bus.fetch(keys.map())
             if snap:
                 self._take_map(decode(snap, MapSnapshot))
@@ -70,7 +66,8 @@ class RadioNode:
             current = bus.fetch(keys.tick())  # restarted mid-trial: the tick now being collected
             if current:
                 self._handle(Delivery("tick", keys.tick(), current))
-                self.joined_k = self.ticks[0].k if self.ticks else -1
+                pending = self.lockstep.pending
+                self.joined_k = pending.k if pending is not None else -1
             waited_since: float | None = None
             while not self.ended:
                 d = bus.recv(timeout=0.5)
@@ -78,10 +75,10 @@ class RadioNode:
                     if self._handle(d) == "world-gone":
                         log.error("the world process is gone; the radio stops")
                         return 1
-                while self.ticks and self._ready(self.ticks[0], waited_since):
-                    self._deliver(self.ticks.pop(0))
+                while (tick := self.lockstep.pending) is not None and self._ready(tick, waited_since):
+                    self._deliver(tick)
                     waited_since = None
-                if self.ticks and waited_since is None:
+                if self.lockstep.pending is not None and waited_since is None:
                     waited_since = time.monotonic()
             return 0
 
@@ -93,7 +90,7 @@ class RadioNode:
             if tick is not None and tick.over:
                 self.ended = True
             elif tick is not None:
-                self._queue(d, tick)
+                self._drop(d, self.lockstep.take_tick(tick))
         elif d.tag == "map":
             snap = self.bus.decode(d, MapSnapshot)
             if snap is not None:
@@ -102,24 +99,15 @@ class RadioNode:
             frame = self.bus.decode(d, Frame)
             if frame is None:
                 return None
-            if d.key.rsplit("/", 1)[-1] != str(frame.src):
+            if self.keys.node_of(d.key) != frame.src:
                 self.bus.drops.add(d.key, "wrong-sender")
-            elif frame.k < self.delivered:  # its tick has been delivered: too late
-                self.bus.drops.add(d.key, "stale")
-            elif any(f.seq == frame.seq and f.src == frame.src for f in self.frames.get(frame.k, ())):
-                self.bus.drops.add(d.key, "duplicate")
             else:
-                self.frames[frame.k].append(frame)
+                self._drop(d, self.lockstep.take_frame(frame))
         return None
 
-    def _queue(self, d: Delivery, tick: Tick) -> None:
-        """Ticks wait in order of k; one already delivered or already waiting is dropped."""
-        if tick.k <= self.delivered:
-            self.bus.drops.add(d.key, "stale")
-        elif any(t.k == tick.k for t in self.ticks):
-            self.bus.drops.add(d.key, "duplicate")
-        else:
-            self.ticks = sorted([*self.ticks, tick], key=lambda t: t.k)
+    def _drop(self, d: Delivery, why: str | None) -> None:
+        if why is not None:
+            self.bus.drops.add(d.key, why)
 
     def _take_map(self, snap: MapSnapshot) -> None:
         self.maps[snap.version] = grid_of(snap)
@@ -134,10 +122,7 @@ class RadioNode:
                     except DecodeError:
                         pass
             return False
-        if self.delivered < 0 and tick.k > 0:
-            return True  # (re)started mid-trial: the frames before went to its predecessor
-        have = Counter(f.src for f in self.frames.get(tick.k - 1, ()))
-        if all(have[src] >= n for src, n in tick.frames_sent.items()):
+        if self.lockstep.complete(tick):
             return True
         # the frames of the tick it joined in may have been sent before it listened: wait briefly
         patience = self.options.frame_wait_s if tick.k - 1 > self.joined_k else RESTART_WAIT_S
@@ -148,20 +133,12 @@ class RadioNode:
 
     def _deliver(self, tick: Tick) -> None:
         t0 = time.perf_counter()
-        self.delivered = tick.k
-        for fault in tick.faults:
-            self.radio.apply(fault)
-        positions = {p.agent: (p.x, p.y) for p in tick.poses}
-        positions[BASE] = self.base
-        frames = self.frames.pop(tick.k - 1, [])
-        for old in [k for k in self.frames if k < tick.k - 1]:
-            del self.frames[old]
         grid = self.maps[tick.map_version]
         for old in [v for v in self.maps if v < tick.map_version]:
             del self.maps[old]
-        inboxes, links = self.radio.step(tick.k, frames, positions, grid)
-        for node, inbox in inboxes.items():
-            self.bus.publish(self.keys.radio_rx(node), encode(RxBatch(k=tick.k, agent=node, frames=inbox)))
+        batches, links = self.lockstep.deliver(grid)
+        for rx in batches:
+            self.bus.publish(self.keys.radio_rx(rx.agent), encode(rx))
         latency_ms = (time.perf_counter() - t0) * 1000.0
         self.bus.publish(self.keys.radio_links(), encode(links.model_copy(update={"latency_ms": latency_ms})))
 

@@ -23,6 +23,7 @@ from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.drops import Drops
 from protocol.keys import Keys
+from protocol.lockstep import RadioSide
 from protocol.messages import (
     AgentPose,
     Command,
@@ -74,8 +75,7 @@ def world_node() -> WorldNode:
 def radio_node() -> RadioNode:
     node = RadioNode(RadioOptions())
     node.bus = FakeBus("radio")
-    node.base = MISSION.base
-    node.radio = Radio(MISSION.team.c_range)
+    node.lockstep = RadioSide(Radio(MISSION.team.c_range), MISSION.base)
     return node
 
 
@@ -183,9 +183,9 @@ def state_of(node) -> str:
         return repr(
             (
                 sorted(node.alive),
-                sorted(node.dead),
+                sorted(node.lockstep.lost),
                 node.beats,
-                node.faults,
+                node.lockstep.faults,
                 node.stopped,
                 w.k,
                 w.map_version,
@@ -193,7 +193,8 @@ def state_of(node) -> str:
             )
         )
     if isinstance(node, RadioNode):
-        return repr((dict(node.frames), sorted(node.maps), node.ticks, node.ended, node.delivered))
+        side = node.lockstep
+        return repr((dict(side.frames), sorted(node.maps), side.ticks, node.ended, side.delivered))
     return repr((node.obs, node.rx, node.exit_code, node.last_k))
 
 
@@ -279,20 +280,20 @@ def test_world_ignores_a_fault_it_cannot_apply():
     node._handle(
         Delivery("fault", KEYS.ctl("fault"), encode(Fault(kind="door-close", door="no-such-door"))), 0
     )
-    assert node.faults == []
+    assert node.lockstep.faults == []
 
 
 def test_radio_drops_past_ticks_foreign_and_duplicated_frames():
     node = radio_node()
-    node.delivered = 8
+    node.lockstep.delivered = 8
     node._handle(Delivery("tick", KEYS.tick(), encode(VALID["tick"].model_copy(update={"k": 8}))))
-    assert node.ticks == []
+    assert node.lockstep.ticks == []
     node._handle(Delivery("tx", KEYS.radio_tx(1), encode(VALID["tx"])))  # agent 0's frame on 1's key
     frame = Frame(src=0, seq=0, k=8, payload=b"x")
     for _ in range(3):
         node._handle(Delivery("tx", KEYS.radio_tx(0), encode(frame)))  # a frame duplicated
     node._handle(Delivery("tx", KEYS.radio_tx(0), encode(frame.model_copy(update={"seq": 1}))))
-    assert [f.seq for f in node.frames[8]] == [0, 1]
+    assert [f.seq for f in node.lockstep.frames[8]] == [0, 1]
     assert node.bus.drops.counts == {
         (KEYS.tick(), "stale"): 1,
         (KEYS.radio_tx(1), "wrong-sender"): 1,
@@ -304,7 +305,7 @@ def test_reordered_ticks_are_delivered_in_order():
     node = radio_node()
     for k in (3, 2, 4):
         node._handle(Delivery("tick", KEYS.tick(), encode(VALID["tick"].model_copy(update={"k": k}))))
-    assert [t.k for t in node.ticks] == [2, 3, 4]
+    assert [t.k for t in node.lockstep.ticks] == [2, 3, 4]
 
 
 # -- inside a frame: the packets agents exchange -------------------------------------------

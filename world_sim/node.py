@@ -18,7 +18,7 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
-from protocol.lockstep import AgentBack, AgentLost, RadioRestart
+from protocol.lockstep import RadioRestart, WorldEvent, WorldSide
 from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
 from protocol.snapshot import packed
@@ -63,14 +63,13 @@ class WorldNode:
         self.options = options
         self.keys = Keys(options.bus.run)
         self.world = World(scenario, config, reveal_truth=config.strategy == "full")
+        self.lockstep = WorldSide(self.world.n)
         self.mission_bytes = mission_of(scenario, config).to_bytes()
         self.map_bytes = b""
         self.map_bytes_version = -1
         self.tick_bytes: bytes | None = None  # the tick being collected, once ticking
-        self.alive: set[str] = set()
-        self.dead: set[int] = set()  # agents not waited for: gone, or hung
+        self.alive: set[str] = set()  # liveliness tokens present
         self.beats: dict[int, tuple[float, float]] = {}  # agent -> (arrival, busy_s) of its last beat
-        self.faults: list[Fault] = []
         self.stopped = ""
 
     # -- the process -------------------------------------------------------------------
@@ -86,34 +85,28 @@ class WorldNode:
             bus.subscribe(keys.ctl("fault"), "fault")
             bus.subscribe(keys.ctl("stop"), "stop")
             bus.subscribe(keys.heartbeat("*"), "beat")
-            bus.watch_alive(f"{keys.root}/alive/**")
+            bus.watch_alive(keys.alive_all())
             bus.announce(keys.alive("world", 0))
             tick, observations = world.reset()
             self._publish_map()
             self._await_team()
             self._publish_state([])
             log.info("all %d agents, base and radio are up; tick 0", world.n)
-            extra_sent: dict[int, int] = {}
             period = self.config.dt / self.options.realtime if self.options.realtime else None
             while not world.done and not self.stopped:
                 t0 = time.monotonic()
-                if extra_sent:
-                    tick = tick.model_copy(update={"frames_sent": {**tick.frames_sent, **extra_sent}})
 
                 def publish(tick=tick, observations=observations) -> None:
                     self.tick_bytes = encode(tick)
                     bus.publish(keys.tick(), self.tick_bytes)
                     for i, obs in observations.items():
-                        if i not in self.dead:
+                        if i not in self.lockstep.lost:
                             bus.publish(keys.obs(i), encode(obs))
 
                 publish()
-                commands, stalled = self._collect(tick.k, t0, period, publish)
-                base_cmd = commands.pop(BASE, None)
-                extra_sent = {BASE: base_cmd.frames_sent if base_cmd else 0}
-                faults = self._apply_faults()
-                tick, observations = world.step(commands)
-                tick = tick.model_copy(update={"faults": faults})
+                stalled = self._collect(tick.k, t0, period, publish)
+                tick, observations = world.step(self.lockstep.moves())
+                tick = self.lockstep.next_tick(tick)
                 if self.map_bytes_version != world.map_version:
                     self._publish_map()
                 self._publish_state(stalled)
@@ -126,64 +119,73 @@ class WorldNode:
             return result
 
     # -- lockstep ----------------------------------------------------------------------
+    @property
+    def _radio_up(self) -> bool:
+        return self.keys.alive("radio", 0) in self.alive
+
     def _expected(self) -> set[str]:
-        return {"radio/0", "base/-1", *(f"agent/{i}" for i in range(self.world.n))}
+        keys = self.keys
+        return {
+            keys.alive("radio", 0),
+            keys.alive("base", BASE),
+            *(keys.alive("agent", i) for i in range(self.world.n)),
+        }
 
     def _await_team(self) -> None:
         deadline = time.monotonic() + self.options.startup_s
         while not self._expected() <= self.alive:
             d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
             if d is None:
-                missing = ", ".join(sorted(self._expected() - self.alive))
+                gone = sorted(filter(None, map(self.keys.parse_alive, self._expected() - self.alive)))
+                missing = ", ".join(f"{role} {ident}" for role, ident in gone)
                 raise StartupError(
                     f"not up after {self.options.startup_s:g} s: {missing} (a big team on a big map "
                     "plans its deployment before it is up: give the world a longer --startup)"
                 )
             self._handle(d, None)
 
-    def _collect(
-        self, k: int, t0: float, period: float | None, resend: Callable[[], None]
-    ) -> tuple[dict[int, Command], list[int]]:
-        """Commands of tick k from every live agent and the base, until the deadline."""
+    def _collect(self, k: int, t0: float, period: float | None, resend: Callable[[], None]) -> list[int]:
+        """Commands of tick k from every live agent and the base, until the deadline; the
+        agents stalled (silent past the deadline)."""
         budget = self.options.deadline_s if period is None else min(self.options.deadline_s, period)
         deadline = t0 + budget
-        commands: dict[int, Command] = {}
+        self.lockstep.open(k)
         while not self.stopped:
-            if "radio/0" not in self.alive:
-                if not self._await_radio(k, commands):
+            if not self._radio_up:
+                if not self._await_radio(k):
                     break
                 resend()  # the new radio heard nothing of this tick: say it again
                 deadline = time.monotonic() + budget
             self._catch_hung(k)
-            waiting = {BASE, *range(self.world.n)} - self.dead - set(commands)
+            waiting = self.lockstep.waiting
             if not waiting:
                 break
             now = time.monotonic()
             if now >= deadline:
                 log.warning("tick %d: no command from %s within %.1f s", k, sorted(waiting), budget)
-                return commands, sorted(waiting - {BASE})
+                return sorted(waiting - {BASE})
             d = self.bus.recv(timeout=min(0.25, deadline - now))  # round often: hearts may stop
             cmd = None if d is None else self._handle(d, k)
-            if cmd is not None and cmd.agent not in self.dead:
-                commands[cmd.agent] = cmd
-        return commands, []
+            if cmd is not None:
+                self.lockstep.take(cmd)
+        return []
 
-    def _await_radio(self, k: int, commands: dict[int, Command]) -> bool:
+    def _await_radio(self, k: int) -> bool:
         """The radio is gone: hold the clock (nothing steps) until one is back, or give up;
         commands of this tick that come meanwhile count."""
         log.warning("tick %d: the radio is gone; waiting up to %g s for it", k, self.options.radio_wait_s)
         deadline = time.monotonic() + self.options.radio_wait_s
-        while "radio/0" not in self.alive and not self.stopped:
+        while not self._radio_up and not self.stopped:
             d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
             if d is None:
                 self.stopped = f"the radio was gone for {self.options.radio_wait_s:g} s"
                 log.error("tick %d: %s; the trial ends", k, self.stopped)
                 return False
             cmd = self._handle(d, k)
-            if cmd is not None and cmd.agent not in self.dead:
-                commands[cmd.agent] = cmd
+            if cmd is not None:
+                self.lockstep.take(cmd)
         log.warning("tick %d: a radio is back; the trial goes on", k)
-        self.world.inject(RadioRestart(k))
+        self._record([RadioRestart(k)])
         return not self.stopped
 
     def _catch_hung(self, k: int) -> None:
@@ -192,7 +194,7 @@ class WorldNode:
         off, until its heart beats again with its loop turning."""
         now = time.monotonic()
         for i, (at, busy) in sorted(self.beats.items()):
-            if i in self.dead:
+            if i in self.lockstep.lost:
                 continue
             silent, stuck = now - at, busy + (now - at)
             if silent > self.options.hang_s or stuck > self.options.deadline_s:
@@ -204,40 +206,32 @@ class WorldNode:
                 log.warning(
                     "tick %d: agent %d is not responding (%s): it stays where it is, radio off", k, i, why
                 )
-                self.dead.add(i)
-                self.world.inject(AgentLost(i, hung=True))
-                self._take_fault(Fault(kind="radio-off", agent=i))
+                self._record(self.lockstep.lose(i, hung=True))
 
     def _beat(self, d: Delivery) -> None:
         beat = self.bus.decode(d, Heartbeat)
         if beat is None or beat.node < 0 or beat.node >= self.world.n:
             return
-        if d.key.rsplit("/", 2)[-2] != str(beat.node):
+        if self.keys.node_of(d.key) != beat.node:
             self.bus.drops.add(d.key, "wrong-sender")
             return
         i = beat.node
         self.beats[i] = (time.monotonic(), beat.busy_s)
-        if i in self.dead and f"agent/{i}" in self.alive and beat.busy_s < 1.0:
+        if i in self.lockstep.lost and self.keys.alive("agent", i) in self.alive and beat.busy_s < 1.0:
             # a process that was stopped and runs again, or a new one (--rejoin) for a lost agent
             log.warning("agent %d is responding again: it rejoins the trial, radio on", i)
-            self.dead.discard(i)
-            self.world.inject(AgentBack(i))
-            self._take_fault(Fault(kind="radio-on", agent=i))
+            self._record(self.lockstep.back(i))
 
     def _handle(self, d: Delivery, k: int | None) -> Command | None:
         """One delivery; returns a command of tick k from the node its key names."""
         if d.tag == "alive":
-            who = d.key.split("/alive/", 1)[-1]
-            if d.alive:
-                self.alive.add(who)
-            else:
-                self.alive.discard(who)
-                role, _, ident = who.partition("/")
-                if role == "agent" and ident.isdigit() and int(ident) not in self.dead:
-                    self.dead.add(int(ident))
-                    log.warning("agent %s is gone (liveliness lost): it stays where it is, radio off", ident)
-                    self.world.inject(AgentLost(int(ident)))
-                    self._take_fault(Fault(kind="radio-off", agent=int(ident)))
+            (self.alive.add if d.alive else self.alive.discard)(d.key)
+            who = self.keys.parse_alive(d.key)
+            if not d.alive and who is not None and who[0] == "agent":
+                lost = self.lockstep.lose(who[1])
+                if lost:
+                    log.warning("agent %d is gone (liveliness lost): it stays where it is, radio off", who[1])
+                self._record(lost)
             return None
         if d.tag == "beat":
             self._beat(d)
@@ -255,7 +249,7 @@ class WorldNode:
         cmd = self.bus.decode(d, Command)
         if cmd is None:
             return None
-        if d.key.rsplit("/", 1)[-1] != str(cmd.agent):
+        if self.keys.node_of(d.key) != cmd.agent:
             self.bus.drops.add(d.key, "wrong-sender")
             return None
         if k is None or cmd.k != k:  # late (after a deadline), or of no tick at all
@@ -265,19 +259,17 @@ class WorldNode:
 
     def _take_fault(self, f: Fault) -> None:
         """Record a fault as it arrives; it applies from the next tick (map faults change the
-        truth in the next step, the others reach the radio in the next Tick)."""
+        truth in the next step, the others reach the radio and the agents in the next Tick)."""
         try:
             self.world.inject(f)
         except ValueError as exc:
             log.warning("fault %s ignored: %s", f.kind, exc)
             return
-        self.faults.append(f)
+        self.lockstep.fault(f)
 
-    def _apply_faults(self) -> list[Fault]:
-        """The faults of this tick, stamped with the tick they apply from."""
-        stamped = [f.model_copy(update={"k": self.world.k + 1}) for f in self.faults]
-        self.faults = []
-        return stamped
+    def _record(self, events: list[WorldEvent]) -> None:
+        for event in events:
+            self.world.inject(event)
 
     # -- publications ------------------------------------------------------------------
     def _publish_map(self) -> None:
@@ -294,7 +286,7 @@ class WorldNode:
             poses=[{"agent": i, "x": p[0], "y": p[1]} for i, p in sorted(w.positions.items())],
             status=dict(w.status),
             stalled=stalled,
-            dead=sorted(self.dead),
+            dead=sorted(self.lockstep.lost),
             map_version=w.map_version,
             distance_m=w.travelled,
             groups=w.metrics.groups_final,
