@@ -1,11 +1,11 @@
 """The base station: a static radio node that relays and merges like an agent, never
-moves and never plans."""
+moves and never plans. It steps like a Brain (agent.roles), on its RxBatch alone."""
 
 from __future__ import annotations
 
 from agent.knowledge import NodeState
 from protocol.comms import BASE
-from protocol.messages import RxBatch
+from protocol.messages import Command, Observation, RxBatch
 from protocol.mission import Mission
 
 
@@ -18,7 +18,13 @@ class BaseStation:
     def belief(self):
         return self.node.belief
 
-    def step(self, k: int, inbox: RxBatch) -> list[bytes]:
+    def prepare(self) -> None:
+        """Nothing to make ahead: the base never plans."""
+
+    def step(self, obs: Observation | None, inbox: RxBatch) -> tuple[Command, list[bytes]]:
+        """Hear, then tell: a Command at its own position, so the world and the radio know
+        its frames are out (it has no sensors: `obs` is None)."""
         self.node.hear_all(inbox)
         x, y = self.mission.base
-        return [self.node.packet_bytes(k, x, y)]
+        outbox = [self.node.packet_bytes(inbox.k, x, y)]
+        return Command(k=inbox.k, agent=BASE, x=x, y=y, frames_sent=len(outbox)), outbox

@@ -1,4 +1,5 @@
-"""The robot's brain, sans I/O: `step(observation, inbox) -> (command, outbox)`.
+"""The robot's brain, sans I/O: `step(observation, inbox) -> (command, outbox)`, the node
+interface it shares with the base station (agent.roles).
 
 The brain owns the node state (belief and team knowledge); a strategy (full, search, pred)
 turns it into a waypoint and a plan to tell. It never reads a clock or a socket, so the
@@ -50,7 +51,10 @@ class Brain:
     def t(self) -> float:
         return self.k * self.mission.dt
 
-    def step(self, obs: Observation, inbox: RxBatch) -> tuple[Command, list[bytes]]:
+    def step(self, obs: Observation | None, inbox: RxBatch) -> tuple[Command, list[bytes]]:
+        """One tick: sense, hear, decide; the Command says how many frames the outbox holds."""
+        if obs is None:
+            raise ValueError(f"agent {self.me} steps on its Observation of tick {inbox.k}")
         self.k = obs.k
         self.sent_pose = self.pose  # what the others last heard of us
         self.pose = (obs.x, obs.y)
@@ -65,10 +69,11 @@ class Brain:
         self.node.hear_all(inbox)
         waypoint, status = self.strategy.decide()
         self.node.set_flag(status if status in ("trapped", "infeasible") else None)
-        pkt = self.node.packet_bytes(self.k, obs.x, obs.y, self.strategy.plan_to_tell())
+        outbox = [self.node.packet_bytes(self.k, obs.x, obs.y, self.strategy.plan_to_tell())]
         self.last_waypoint = waypoint
-        cmd = Command(k=obs.k, agent=self.me, x=waypoint[0], y=waypoint[1], frames_sent=1, status=status)
-        return cmd, [pkt]
+        x, y = waypoint
+        cmd = Command(k=obs.k, agent=self.me, x=x, y=y, frames_sent=len(outbox), status=status)
+        return cmd, outbox
 
     def feel_bump(self) -> None:
         """Commanded to move and did not: the cell the move would have entered is occupied,

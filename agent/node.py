@@ -1,9 +1,9 @@
-"""The agent and base-station processes: a Brain (or the BaseStation) over Zenoh.
+"""The agent and base-station processes: a node's core (a Brain, or the BaseStation) over Zenoh.
 
-An agent steps once it holds both its Observation and its RxBatch of tick k, publishes its
-frames on its own `radio/tx/<id>`, then its Command (which tells the world how many frames
-it sent), then telemetry for monitors. The base station steps on its RxBatch alone and
-answers with a Command too, so the world and the radio know its frames are out.
+A node steps once it holds its tick k whole (protocol.lockstep.NodeSide: an agent its
+Observation and its RxBatch, the base its RxBatch alone), publishes its frames on its own
+`radio/tx/<id>`, then its Command (which tells the world how many frames it sent), then, an
+agent, telemetry for monitors. What differs between the two is data: agent.roles.Role.
 """
 
 from __future__ import annotations
@@ -14,12 +14,13 @@ import signal
 import time
 from dataclasses import dataclass
 
-from agent.base_station import BaseStation
 from agent.brain import Brain
+from agent.roles import role_of
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
-from protocol.messages import Command, Fault, Frame, Heartbeat, Observation, RxBatch, Telemetry, Tick
+from protocol.lockstep import NodeSide, frames_of
+from protocol.messages import Command, Fault, Heartbeat, Observation, RxBatch, Telemetry, Tick
 from protocol.transport.bootstrap import fetch_mission
 from protocol.transport.bus import BusOptions, Delivery
 
@@ -36,38 +37,30 @@ class NodeOptions:
 class AgentNode:
     def __init__(self, me: int, options: NodeOptions) -> None:
         self.me = me
+        self.role = role_of(me)
+        self.name = self.role.label.format(me=me)
         self.options = options
         self.keys = Keys(options.bus.run)
-        self.obs: dict[int, Observation] = {}
-        self.rx: dict[int, RxBatch] = {}
+        self.lockstep = NodeSide(me, observes=self.role.observes)
         self.exit_code: int | None = None
-        self.last_k = -1  # the last tick stepped
         self.first_k: int | None = None  # the first tick seen
-        self.tick_k = -1  # the newest tick seen
-
-    @property
-    def role(self) -> str:
-        return "base" if self.me == BASE else "agent"
 
     def run(self) -> int:
         keys, me = self.keys, self.me
-        name = "base" if me == BASE else f"agent {me}"
-        with self.options.bus.open(name) as bus:
+        with self.options.bus.open(self.name) as bus:
             self.bus = bus
-            if me != BASE:
+            if self.role.observes:
                 bus.subscribe(keys.obs(me), "obs")
             bus.subscribe(keys.radio_rx(me), "rx")
             bus.subscribe(keys.tick(), "tick")  # for the end of the trial and faults aimed at us
             bus.watch_alive(keys.alive("world", "*"), "world")
             mission = fetch_mission(bus, keys, self.options.startup_s)
-            if me != BASE and not 0 <= me < mission.n_agents:
-                log.error("agent id %d: this run has agents 0..%d", me, mission.n_agents - 1)
+            if me not in (BASE, *range(mission.n_agents)):
+                log.error("node id %d: this run has agents 0..%d and the base -1", me, mission.n_agents - 1)
                 return 2
-            self.brain = BaseStation(mission) if me == BASE else Brain(me, mission)
-            if me != BASE:
-                self.brain.prepare()  # before we say we are up: the world then starts the trial
-            self.mission = mission
-            bus.announce(keys.alive(self.role, me))
+            self.brain = self.role.make(me, mission)
+            self.brain.prepare()  # before we say we are up: the world then starts the trial
+            bus.announce(keys.alive(self.role.name, me))
             self._turned = time.monotonic()
             bus.beat(keys.heartbeat(me), self._heartbeat)
             while self.exit_code is None:
@@ -79,12 +72,12 @@ class AgentNode:
             return self.exit_code
 
     def _heartbeat(self) -> bytes:
-        return encode(Heartbeat(node=self.me, k=self.last_k, busy_s=time.monotonic() - self._turned))
+        return encode(Heartbeat(node=self.me, k=self.lockstep.last_k, busy_s=time.monotonic() - self._turned))
 
     def _handle(self, d: Delivery) -> None:
         if d.tag == "world":
             if not d.alive:
-                log.error("the world process is gone; %s stops", self.role)
+                log.error("the world process is gone; %s stops", self.name)
                 self.exit_code = 1
         elif d.tag == "tick":
             tick = self.bus.decode(d, Tick)
@@ -98,62 +91,42 @@ class AgentNode:
                     return
                 if tick.k > 0:
                     log.info("rejoining at tick %d: the belief comes from the neighbours met", tick.k)
-            if tick.k <= self.tick_k and not tick.over:
-                return  # said again (a radio restarted): its faults are suffered already
-            self.tick_k = tick.k
-            for fault in tick.faults:
-                if fault.agent == self.me:
-                    self._suffer(fault)
+            for fault in self.lockstep.heard(tick):
+                self._suffer(fault)
             if tick.over:
                 self.exit_code = 0
         elif d.tag == "obs":
             obs = self.bus.decode(d, Observation)
-            if obs is not None and self._mine(d, obs.agent, obs.k):
-                self.obs[obs.k] = obs
+            if obs is not None:
+                self._drop(d, self.lockstep.take_obs(obs))
         elif d.tag == "rx":
             rx = self.bus.decode(d, RxBatch)
-            if rx is not None and self._mine(d, rx.agent, rx.k):
-                self.rx[rx.k] = rx
+            if rx is not None:
+                self._drop(d, self.lockstep.take_rx(rx))
 
-    def _mine(self, d: Delivery, agent: int, k: int) -> bool:
-        """For this node and a tick not yet stepped (one already stepped is a duplicate)."""
-        why = "not-mine" if agent != self.me else "stale" if k <= self.last_k else None
-        if why:
+    def _drop(self, d: Delivery, why: str | None) -> None:
+        if why is not None:
             self.bus.drops.add(d.key, why)
-        return why is None
 
     def _suffer(self, fault: Fault) -> None:
         if fault.kind == "agent-kill":
-            log.error("%s killed by fault injection", self.role)
+            log.error("%s killed by fault injection", self.name)
             os.kill(os.getpid(), signal.SIGKILL)
         elif fault.kind == "agent-freeze" and fault.seconds:
-            log.warning("%s frozen for %.1f s by fault injection", self.role, fault.seconds)
+            log.warning("%s frozen for %.1f s by fault injection", self.name, fault.seconds)
             time.sleep(fault.seconds)
 
     def _step_ready(self) -> None:
-        ready = sorted(k for k in self.rx if self.me == BASE or k in self.obs)
-        for k in ready[-1:]:  # after a stall only the newest tick matters; older ones are past
-            rx = self.rx.pop(k)
-            self.last_k = k
-            t0 = time.perf_counter()
-            if self.me == BASE:
-                out = self.brain.step(k, rx)
-                x, y = self.mission.base
-                cmd = Command(k=k, agent=BASE, x=x, y=y, frames_sent=len(out))
-            else:
-                obs = self.obs.pop(k)
-                cmd, out = self.brain.step(obs, rx)
-                cmd = cmd.model_copy(update={"frames_sent": len(out)})
-            for seq, payload in enumerate(out):
-                frame = Frame(src=self.me, seq=seq, k=k, payload=payload)
-                self.bus.publish(self.keys.radio_tx(self.me), encode(frame))
-            self.bus.publish(self.keys.cmd(self.me), encode(cmd))
-            if self.me != BASE:
-                self._telemetry(cmd, (time.perf_counter() - t0) * 1000.0)
-            for stale in [j for j in self.obs if j < k]:
-                del self.obs[stale]
-            for stale in [j for j in self.rx if j < k]:
-                del self.rx[stale]
+        due = self.lockstep.due()
+        if due is None:
+            return
+        t0 = time.perf_counter()
+        cmd, out = self.brain.step(*due)
+        for frame in frames_of(self.me, cmd.k, out):
+            self.bus.publish(self.keys.radio_tx(self.me), encode(frame))
+        self.bus.publish(self.keys.cmd(self.me), encode(cmd))
+        if self.role.telemetry:
+            self._telemetry(cmd, (time.perf_counter() - t0) * 1000.0)
 
     def _telemetry(self, cmd: Command, step_ms: float) -> None:
         b = self.brain

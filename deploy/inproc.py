@@ -110,7 +110,7 @@ def run_trial(
                 trace.intercepts += sum(1 for leg in getattr(brain.strategy, "legs", ()) if leg[2] >= 0)
             commands[i] = decode(encode(cmd), Command)
             frames += [Frame(src=i, seq=s, k=tick.k, payload=p) for s, p in enumerate(out)]
-        base_out = base.step(tick.k, RxBatch(k=tick.k, agent=BASE, frames=inboxes[BASE]))
+        _, base_out = base.step(None, RxBatch(k=tick.k, agent=BASE, frames=inboxes[BASE]))
         frames += [Frame(src=BASE, seq=s, k=tick.k, payload=p) for s, p in enumerate(base_out)]
         tick, observations = world.step(commands)
         if progress is not None:

@@ -84,7 +84,7 @@ def agent_node(me: int = 0) -> AgentNode:
     node.bus = FakeBus(f"agent {me}")
     node.brain = Brain(me, MISSION)
     node.mission = MISSION
-    node.last_k, node.first_k = 5, 0  # running since tick 0, stepped up to tick 5
+    node.lockstep.last_k, node.first_k = 5, 0  # running since tick 0, stepped up to tick 5
     return node
 
 
@@ -195,7 +195,8 @@ def state_of(node) -> str:
     if isinstance(node, RadioNode):
         side = node.lockstep
         return repr((dict(side.frames), sorted(node.maps), side.ticks, node.ended, side.delivered))
-    return repr((node.obs, node.rx, node.exit_code, node.last_k))
+    side = node.lockstep
+    return repr((side.obs, side.rx, node.exit_code, side.last_k))
 
 
 NODES = {
@@ -256,14 +257,14 @@ def test_agent_ignores_what_is_not_its_own_or_is_past():
     node._handle(Delivery("rx", KEYS.radio_rx(0), encode(VALID["rx"].model_copy(update={"k": 3}))))
     kill_other = VALID["tick"].model_copy(update={"faults": [Fault(kind="agent-kill", agent=1)]})
     node._handle(Delivery("tick", KEYS.tick(), encode(kill_other)))  # aimed at agent 1: we live on
-    assert node.obs == {} and node.rx == {} and node.exit_code is None
+    assert node.lockstep.obs == {} and node.lockstep.rx == {} and node.exit_code is None
     assert node.bus.drops.counts[(KEYS.obs(0), "not-mine")] == 1
     assert node.bus.drops.counts[(KEYS.obs(0), "stale")] == 1
     assert node.bus.drops.counts[(KEYS.radio_rx(0), "not-mine")] == 1
     assert node.bus.drops.counts[(KEYS.radio_rx(0), "stale")] == 1
     node._handle(Delivery("obs", KEYS.obs(0), encode(VALID["obs"])))
     node._handle(Delivery("obs", KEYS.obs(0), encode(VALID["obs"])))  # a duplicate: kept once
-    assert list(node.obs) == [9]
+    assert list(node.lockstep.obs) == [9]
 
 
 def test_world_takes_a_command_only_from_its_sender_for_this_tick():
