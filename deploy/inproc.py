@@ -1,8 +1,9 @@
 """The in-process reference runner: world, radio core, base and agents on an in-memory bus,
 in the deterministic order of the lockstep tick (DESIGN section 3).
 
-Every message crosses the bus encoded, exactly as it would over Zenoh, so this run and the
-distributed one feed the brains the same bytes.
+The tick's choreography is protocol.lockstep's, the one the node processes drive over
+Zenoh; every message crosses the bus encoded, exactly as it would there, so this run and the
+distributed one feed the cores the same bytes.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
@@ -20,8 +22,8 @@ from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
-from protocol.lockstep import AgentLost
-from protocol.messages import Command, Fault, Frame, Observation, RxBatch
+from protocol.lockstep import RadioSide, WorldSide, frames_of
+from protocol.messages import Command, Message
 from protocol.results import TrialResult
 from radio.model import Radio, RadioSettings
 from world_sim.maps import load_map
@@ -29,6 +31,7 @@ from world_sim.scenario import Scenario, mission_of
 from world_sim.world import World
 from world_sim.worldmap import WorldMap
 
+M = TypeVar("M", bound=Message)
 SHARED_FIELDS = 48  # fields kept per agent in the team's shared cache (an agent's own keeps 128)
 SHARED_BYTES = 512 * 2**20  # and no more than this much of them
 
@@ -57,6 +60,11 @@ def team_fields(n_agents: int, cache: FieldCache | None = None) -> FieldCache:
     return cache
 
 
+def wire(msg: M) -> M:
+    """A message as its receiver gets it: encoded and decoded again."""
+    return decode(encode(msg), type(msg))
+
+
 def run_trial(
     config: RunConfig,
     scenario: Scenario | None = None,
@@ -66,7 +74,8 @@ def run_trial(
     fields: FieldCache | None = None,
 ) -> TrialResult:
     """`kills` (agent -> tick) ends an agent's process at that tick, as SIGKILL does in the
-    distributed run: it stays where it stopped, its radio off, and the others go on.
+    distributed run: it stays where it stopped, its radio off from the next tick (the world
+    side stamps the radio-off into the next Tick), and the others go on.
     `fields`: a field cache to plan with (and to keep), such as one a benchmark worker keeps
     from trial to trial; the results are the same without (a field is a function of map and
     source), only the time differs."""
@@ -85,38 +94,42 @@ def run_trial(
     settings = RadioSettings(loss=air.loss, latency=air.latency, bandwidth=air.bandwidth)
     # the radio process draws its losses from a generator of the trial's seed: so does this
     radio = Radio(config.team.c_range, ideal=ideal, settings=settings, rng=np.random.default_rng(config.seed))
+    world_side, radio_side = WorldSide(mission.n_agents), RadioSide(radio, mission.base)
+
+    def send(cmd: Command, outbox: list[bytes]) -> None:
+        """A node's answer: its frames to the radio, its Command to the world."""
+        for frame in frames_of(cmd.agent, cmd.k, outbox):
+            radio_side.take_frame(wire(frame))
+        world_side.take(wire(cmd))
+
     tick, observations = world.reset()
     if progress is not None:
         progress(tick.k, config.max_ticks)  # tick 0: what a run's rate is counted from
-    inboxes: dict[int, list[Frame]] = {n: [] for n in [BASE, *brains]}
     kills = dict(kills or {})
     while not world.done:
         for i in [i for i, k in kills.items() if k <= tick.k]:
             del kills[i]
             brains.pop(i, None)
-            world.inject(AgentLost(i))
-            radio.apply(Fault(kind="radio-off", agent=i))
-            world.inject(Fault(kind="radio-off", agent=i))
+            for event in world_side.lose(i):
+                world.inject(event)
         if trace is not None:
             trace.positions.append([world.positions[i] for i in sorted(world.positions)])
-        frames: list[Frame] = []
-        commands: dict[int, Command] = {}
-        inboxes = {n: inboxes.get(n, []) for n in [BASE, *brains]}
+        radio_side.take_tick(wire(tick))
+        if not radio_side.complete(radio_side.pending):  # in one process every frame is in
+            raise RuntimeError(f"tick {tick.k}: frames {tick.frames_sent} announced, not all sent")
+        batches, _ = radio_side.deliver(world.truth)
+        rx = {batch.agent: wire(batch) for batch in batches}
+        world_side.open(tick.k)
         for i, brain in brains.items():
-            obs = decode(encode(observations[i]), Observation)
-            rx = decode(encode(RxBatch(k=tick.k, agent=i, frames=inboxes[i])), RxBatch)
-            cmd, out = brain.step(obs, rx)
+            cmd, out = brain.step(wire(observations[i]), rx[i])
             if trace is not None:
                 trace.intercepts += sum(1 for leg in getattr(brain.strategy, "legs", ()) if leg[2] >= 0)
-            commands[i] = decode(encode(cmd), Command)
-            frames += [Frame(src=i, seq=s, k=tick.k, payload=p) for s, p in enumerate(out)]
-        _, base_out = base.step(None, RxBatch(k=tick.k, agent=BASE, frames=inboxes[BASE]))
-        frames += [Frame(src=BASE, seq=s, k=tick.k, payload=p) for s, p in enumerate(base_out)]
-        tick, observations = world.step(commands)
+            send(cmd, out)
+        send(*base.step(None, rx[BASE]))
+        tick, observations = world.step(world_side.moves())
+        tick = world_side.next_tick(tick)
         if progress is not None:
             progress(tick.k, config.max_ticks)
-        positions = {**world.positions, BASE: scenario.world.base}
-        inboxes, _ = radio.step(tick.k, frames, positions, world.truth)
     if trace is not None:
         trace.positions.append([world.positions[i] for i in sorted(world.positions)])
         trace.status = dict(world.status)
