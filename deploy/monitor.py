@@ -41,20 +41,20 @@ class View:
 
     def take(self, key: str, payload: bytes, now: float) -> str | None:
         """Fold one sample in; returns 'state' when a tick completed, 'end' at the end."""
-        rel = key[len(self.keys.root) + 1 :]
+        keys, node = self.keys, self.keys.node_of(key)
         try:
-            if rel == "sim/state":
+            if key == keys.state():
                 self.state = decode(payload, WorldState)
                 self.tick_times.append((self.state.k, now))
                 return "state"
-            if rel == "sim/map":
+            if key == keys.map():
                 self.grid = grid_of(decode(payload, MapSnapshot))
-            elif rel == "radio/links":
+            elif key == keys.radio_links():
                 self.links = decode(payload, LinkGraph)
-            elif rel.startswith("agent/") and rel.endswith("/status"):
+            elif node is not None and key == keys.agent_status(node):
                 tel = decode(payload, Telemetry)
                 self.agents[tel.agent] = tel
-            elif rel == "sim/end":
+            elif key == keys.end():
                 self.end = decode(payload, TrialEnd)
                 return "end"
         except DecodeError:
