@@ -1,6 +1,8 @@
 """The lockstep tick of DESIGN section 3, written once and without I/O (the h11 style): each
-side is fed what reached it and says what to do next. The in-process runner and the three
-node shells drive these same objects, so the two runs cannot choreograph a tick differently.
+side is fed what reached it and says what to do next. The in-process runner and the world
+and radio processes drive the same `frames_of`, `WorldSide` and `RadioSide`, so the two runs
+cannot choreograph a tick differently; an agent or base process adds `NodeSide`, which in one
+process, where every input of a tick is at hand when it steps, has nothing to decide.
 
 - `frames_of`: a node's outbox of tick k as numbered radio frames;
 - `WorldSide`: whose Command the world waits for in tick k, and what Tick k+1 carries beyond
@@ -17,7 +19,7 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 from protocol.comms import BASE
 from protocol.grid import OccupancyGrid
@@ -52,7 +54,7 @@ class AgentBack:
     """A lost agent that answers again (the same process resumed, or a new one that rejoined)."""
 
     agent: int
-    kind = "agent-back"
+    kind: ClassVar[str] = "agent-back"
 
     @property
     def detail(self) -> str:
@@ -64,7 +66,7 @@ class RadioRestart:
     """A radio process came back while the world held the clock at tick k."""
 
     k: int
-    kind = "radio-restart"
+    kind: ClassVar[str] = "radio-restart"
 
     @property
     def detail(self) -> str:

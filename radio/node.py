@@ -2,7 +2,9 @@
 
 Per tick k it waits for the Tick (poses, map version, how many frames each node sent during
 k-1), for all those frames and for the true map of that version, then hands every node its
-RxBatch and publishes the link graph. Agents hear each other only through here.
+RxBatch and publishes the link graph. Agents hear each other only through here. The frames
+and Ticks held, when a Tick is complete and the delivery are protocol.lockstep.RadioSide's,
+as in the in-process run; this shell adds the true maps, the patience and Zenoh.
 """
 
 from __future__ import annotations

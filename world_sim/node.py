@@ -4,7 +4,9 @@ It is the clock and the ground truth. Per tick: publish the Tick and every agent
 Observation, wait for every live node's Command (or the deadline), apply injected faults,
 step, publish the true map when it changed and the state for monitors. When the trial ends
 it publishes a last Tick marked `over` (the cue for the other processes to exit) and the
-result on `sim/end`.
+result on `sim/end`. Whom a tick waits for and what the next Tick carries is
+protocol.lockstep.WorldSide's, as in the in-process run; this shell adds the clocks
+(deadlines, heartbeats, liveliness) and Zenoh.
 """
 
 from __future__ import annotations
