@@ -23,6 +23,7 @@ from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.drops import Drops
 from protocol.keys import Keys
+from protocol.lockstep import RadioSide
 from protocol.messages import (
     AgentPose,
     Command,
@@ -74,8 +75,7 @@ def world_node() -> WorldNode:
 def radio_node() -> RadioNode:
     node = RadioNode(RadioOptions())
     node.bus = FakeBus("radio")
-    node.base = MISSION.base
-    node.radio = Radio(MISSION.team.c_range)
+    node.lockstep = RadioSide(Radio(MISSION.team.c_range), MISSION.base)
     return node
 
 
@@ -84,7 +84,7 @@ def agent_node(me: int = 0) -> AgentNode:
     node.bus = FakeBus(f"agent {me}")
     node.brain = Brain(me, MISSION)
     node.mission = MISSION
-    node.last_k, node.first_k = 5, 0  # running since tick 0, stepped up to tick 5
+    node.lockstep.last_k, node.first_k = 5, 0  # running since tick 0, stepped up to tick 5
     return node
 
 
@@ -183,9 +183,9 @@ def state_of(node) -> str:
         return repr(
             (
                 sorted(node.alive),
-                sorted(node.dead),
+                sorted(node.lockstep.lost),
                 node.beats,
-                node.faults,
+                node.lockstep.faults,
                 node.stopped,
                 w.k,
                 w.map_version,
@@ -193,8 +193,10 @@ def state_of(node) -> str:
             )
         )
     if isinstance(node, RadioNode):
-        return repr((dict(node.frames), sorted(node.maps), node.ticks, node.ended, node.delivered))
-    return repr((node.obs, node.rx, node.exit_code, node.last_k))
+        side = node.lockstep
+        return repr((dict(side.frames), sorted(node.maps), side.ticks, node.ended, side.delivered))
+    side = node.lockstep
+    return repr((side.obs, side.rx, node.exit_code, side.last_k))
 
 
 NODES = {
@@ -255,14 +257,14 @@ def test_agent_ignores_what_is_not_its_own_or_is_past():
     node._handle(Delivery("rx", KEYS.radio_rx(0), encode(VALID["rx"].model_copy(update={"k": 3}))))
     kill_other = VALID["tick"].model_copy(update={"faults": [Fault(kind="agent-kill", agent=1)]})
     node._handle(Delivery("tick", KEYS.tick(), encode(kill_other)))  # aimed at agent 1: we live on
-    assert node.obs == {} and node.rx == {} and node.exit_code is None
+    assert node.lockstep.obs == {} and node.lockstep.rx == {} and node.exit_code is None
     assert node.bus.drops.counts[(KEYS.obs(0), "not-mine")] == 1
     assert node.bus.drops.counts[(KEYS.obs(0), "stale")] == 1
     assert node.bus.drops.counts[(KEYS.radio_rx(0), "not-mine")] == 1
     assert node.bus.drops.counts[(KEYS.radio_rx(0), "stale")] == 1
     node._handle(Delivery("obs", KEYS.obs(0), encode(VALID["obs"])))
     node._handle(Delivery("obs", KEYS.obs(0), encode(VALID["obs"])))  # a duplicate: kept once
-    assert list(node.obs) == [9]
+    assert list(node.lockstep.obs) == [9]
 
 
 def test_world_takes_a_command_only_from_its_sender_for_this_tick():
@@ -279,20 +281,20 @@ def test_world_ignores_a_fault_it_cannot_apply():
     node._handle(
         Delivery("fault", KEYS.ctl("fault"), encode(Fault(kind="door-close", door="no-such-door"))), 0
     )
-    assert node.faults == []
+    assert node.lockstep.faults == []
 
 
 def test_radio_drops_past_ticks_foreign_and_duplicated_frames():
     node = radio_node()
-    node.delivered = 8
+    node.lockstep.delivered = 8
     node._handle(Delivery("tick", KEYS.tick(), encode(VALID["tick"].model_copy(update={"k": 8}))))
-    assert node.ticks == []
+    assert node.lockstep.ticks == []
     node._handle(Delivery("tx", KEYS.radio_tx(1), encode(VALID["tx"])))  # agent 0's frame on 1's key
     frame = Frame(src=0, seq=0, k=8, payload=b"x")
     for _ in range(3):
         node._handle(Delivery("tx", KEYS.radio_tx(0), encode(frame)))  # a frame duplicated
     node._handle(Delivery("tx", KEYS.radio_tx(0), encode(frame.model_copy(update={"seq": 1}))))
-    assert [f.seq for f in node.frames[8]] == [0, 1]
+    assert [f.seq for f in node.lockstep.frames[8]] == [0, 1]
     assert node.bus.drops.counts == {
         (KEYS.tick(), "stale"): 1,
         (KEYS.radio_tx(1), "wrong-sender"): 1,
@@ -304,7 +306,7 @@ def test_reordered_ticks_are_delivered_in_order():
     node = radio_node()
     for k in (3, 2, 4):
         node._handle(Delivery("tick", KEYS.tick(), encode(VALID["tick"].model_copy(update={"k": k}))))
-    assert [t.k for t in node.ticks] == [2, 3, 4]
+    assert [t.k for t in node.lockstep.ticks] == [2, 3, 4]
 
 
 # -- inside a frame: the packets agents exchange -------------------------------------------
