@@ -26,7 +26,9 @@ class Brain:
         self.me = me
         self.mission = mission
         self.node = NodeState(me, mission)
-        self.cache = cache if cache is not None else FieldCache()
+        self.cache = cache if cache is not None else FieldCache(backend=mission.fields)
+        if self.cache.backend != mission.fields:
+            raise ValueError(f"a field cache on {self.cache.backend!r} for a mission on {mission.fields!r}")
         self.k = 0
         self.pose = tuple(mission.start[me])
         self.sent_pose = self.pose

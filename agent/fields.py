@@ -13,17 +13,16 @@ import os
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
-from typing import Literal
 
 import numpy as np
 import skfmm
 from scipy import ndimage
 
+from protocol.config import FIELD_BACKENDS as BACKENDS
+from protocol.config import FieldBackend as Backend
 from protocol.grid import OccupancyGrid
 
 SEED_RADIUS_CELLS = 0.75  # > sqrt(2)/2: the source's own cell centre is always inside the seed
-Backend = Literal["skfmm", "fast"]
-BACKENDS: tuple[Backend, ...] = ("skfmm", "fast")
 
 
 @lru_cache(maxsize=8)

@@ -262,13 +262,12 @@ def run_one(config: RunConfig) -> tuple[str, dict | None, str]:
     """One (seed, strategy) in a worker: ("ok", row, ""), ("not-built", None, why) or ("error", row, why).
 
     Exceptions become values here, so one bad trial cannot take the pool or the benchmark down."""
-    from deploy.inproc import run_trial, team_fields
+    from deploy.inproc import run_trial
 
     start = time.perf_counter()
     try:
         # the worker's fields, kept from trial to trial: those of the prior map serve every seed
-        _WORKER["fields"] = team_fields(config.team.n_agents, _WORKER.get("fields"))
-        return "ok", row_of(run_trial(config, fields=_WORKER["fields"])), ""
+        return "ok", row_of(run_trial(config, fields=_WORKER.setdefault("fields", {}))), ""
     except NotImplementedError as exc:
         if NOT_BUILT in str(exc):
             return "not-built", None, str(exc)

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from protocol.config import STRATEGIES, RadioConfig, RunConfig, TeamConfig
+from protocol.config import FIELD_BACKENDS, STRATEGIES, RadioConfig, RunConfig, TeamConfig
 from protocol.transport.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
@@ -38,6 +38,16 @@ def _add_hang_arg(p) -> None:
     )
 
 
+def _add_fields_arg(p) -> None:
+    p.add_argument(
+        "--fields",
+        choices=FIELD_BACKENDS,
+        default="skfmm",
+        help="the robots' distance-field engine: skfmm (scikit-fmm, the reference) or fast "
+        "(compiled, GIL-free); the trial is made on skfmm either way (default skfmm)",
+    )
+
+
 def _hang(s: float) -> float:
     if not s > 0:  # also NaN
         raise UserError(f"--hang {s}: give a positive number of seconds")
@@ -57,6 +67,7 @@ def _config(args) -> RunConfig:
         goal=goal,
         team=team,
         cycle_fix=not getattr(args, "no_cycle_fix", False),
+        fields=getattr(args, "fields", "skfmm"),
         radio=RadioConfig(
             loss=getattr(args, "loss", 0.0),
             latency=getattr(args, "latency", 0),
@@ -434,6 +445,7 @@ def cmd_bench_scale(args) -> int:
     out = Path(args.out)
     rows = bench_scale(
         out, args.maps, args.agents, args.seed, args.time_limit, distributed=not args.no_distributed,
+        fields=args.fields,
         say=lambda msg: print(f"relink bench scale: {msg}", file=sys.stderr, flush=True),
     )  # fmt: skip
     print(table_text(rows))
@@ -450,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--strategy", choices=STRATEGIES, default="pred", help="full, search or pred (default pred)"
     )
+    _add_fields_arg(p)
     p.add_argument("--inproc", action="store_true", help="run the in-process reference runner")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="DIR", help="write result, scenario, figure (and process logs) here")
@@ -486,6 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("world", help="the world simulator process: ground truth and clock")
     _add_trial_args(p)
     p.add_argument("--strategy", choices=STRATEGIES, default="pred")
+    _add_fields_arg(p)
     p.add_argument("--scenario", metavar="FILE", help="scenario file (default: generate from --seed)")
     p.add_argument("--config", metavar="FILE.json", help="run configuration written by the launcher")
     p.add_argument("--deadline", type=float, default=10.0, help="seconds a tick waits for commands")
@@ -550,6 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--strategy", choices=STRATEGIES, default="pred", help="full, search or pred (default pred)"
     )
+    _add_fields_arg(p)
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
     p.add_argument("--from", dest="from_", metavar="FILE.mcap", help="draw a trial from a recording")
     p.add_argument("--out", metavar="FILE.png")
@@ -561,6 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
         "paper", help="the paper's Sect. 5: every seed with every strategy, CSV, summary, Fig. 4-5"
     )
     _add_trial_args(b)
+    _add_fields_arg(b)
     b.add_argument("--trials", type=int, default=100, help="number of seeds, from --seed on (default 100)")
     b.add_argument(
         "--strategies", default=",".join(STRATEGIES), help="comma-separated (default full,search,pred)"
@@ -586,6 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = bsub.add_parser("scale", help="cost against team size (7-50) and map size (200-800 cells a side)")
     b.add_argument("--out", required=True, metavar="DIR", help="scale.csv and scale.png go here")
     b.add_argument("--maps", nargs="+", default=["office", "office-2x2", "office-4x4"], help="built-in maps")
+    _add_fields_arg(b)
     b.add_argument("--agents", type=int, nargs="+", default=[7, 15, 30, 50], help="team sizes")
     b.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     b.add_argument(

@@ -17,7 +17,7 @@ import numpy as np
 
 from agent.base_station import BaseStation
 from agent.brain import Brain
-from agent.fields import FieldCache
+from agent.fields import Backend, FieldCache
 from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
@@ -50,12 +50,14 @@ def trial_world(config: RunConfig) -> WorldMap:
     return load_map(config.map, base=tuple(config.base), goal=tuple(config.goal))
 
 
-def team_fields(n_agents: int, cache: FieldCache | None = None) -> FieldCache:
+def team_fields(n_agents: int, cache: FieldCache | None = None, backend: Backend = "skfmm") -> FieldCache:
     """One field cache for the team: the agents of a group plan on one belief, so they would
     compute the same fields (results are the same: a field is a function of map and source).
-    A cache given is grown to the team's size and used."""
+    A cache given is grown to the team's size and used; it must march on `backend`."""
     if cache is None:
-        return FieldCache(capacity=SHARED_FIELDS * n_agents, max_bytes=SHARED_BYTES)
+        return FieldCache(capacity=SHARED_FIELDS * n_agents, max_bytes=SHARED_BYTES, backend=backend)
+    if cache.backend != backend:
+        raise ValueError(f"a field cache on {cache.backend!r} given for a team planning on {backend!r}")
     cache.capacity = max(cache.capacity, SHARED_FIELDS * n_agents)
     return cache
 
@@ -71,18 +73,22 @@ def run_trial(
     progress: Callable[[int, int], None] | None = None,
     trace: Trace | None = None,
     kills: Mapping[int, int] | None = None,
-    fields: FieldCache | None = None,
+    fields: dict[str, FieldCache] | None = None,
 ) -> TrialResult:
     """`kills` (agent -> tick) ends an agent's process at that tick, as SIGKILL does in the
     distributed run: it stays where it stopped, its radio off from the next tick (the world
     side stamps the radio-off into the next Tick), and the others go on.
-    `fields`: a field cache to plan with (and to keep), such as one a benchmark worker keeps
-    from trial to trial; the results are the same without (a field is a function of map and
-    source), only the time differs."""
+    `fields`: field caches by backend to plan with (and to keep, filled in), such as those a
+    benchmark worker keeps from trial to trial; the results are the same without (a field is
+    a function of map, source and backend), only the time differs. The trial is made and
+    judged on `skfmm`, the robots plan on `config.fields`: one trial, whichever engine."""
     start = time.perf_counter()
-    fields = team_fields(config.team.n_agents, fields)
+    caches = {} if fields is None else fields
+    for backend in dict.fromkeys(("skfmm", config.fields)):
+        caches[backend] = team_fields(config.team.n_agents, caches.get(backend), backend)
+    truth_fields, fields = caches["skfmm"], caches[config.fields]
     if scenario is None:
-        scenario = generate(trial_world(config), config, cache=fields)
+        scenario = generate(trial_world(config), config, cache=truth_fields)
     ideal = config.strategy == "full"
     world = World(scenario, config, reveal_truth=ideal)
     mission = mission_of(scenario, config)
@@ -133,7 +139,7 @@ def run_trial(
     if trace is not None:
         trace.positions.append([world.positions[i] for i in sorted(world.positions)])
         trace.status = dict(world.status)
-    judged = solvable(scenario, config, fields)
+    judged = solvable(scenario, config, truth_fields)
     return world.result(config.seed, config.strategy, judged, time.perf_counter() - start)
 
 

@@ -19,14 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.config import RunConfig, TeamConfig
+from protocol.config import FieldBackend, RunConfig, TeamConfig
 
 TEAMS: tuple[int, ...] = (7, 15, 30, 50)
 MAPS: tuple[str, ...] = ("office", "office-2x2", "office-4x4")
 MAX_RANGE = 60.0  # m: longer than any room or corridor of the office; farther no range is needed
 COLUMNS: tuple[str, ...] = (
-    "map", "cells", "agents", "c_range", "relays", "mode", "status", "ticks", "wall_s", "s_per_tick",
-    "ticks_per_s", "field_ms", "alg1_cold_ms", "peak_agent_mb", "same_as_inprocess",
+    "map", "cells", "agents", "c_range", "relays", "fields", "mode", "status", "ticks", "wall_s",
+    "s_per_tick", "ticks_per_s", "field_ms", "alg1_cold_ms", "peak_agent_mb", "same_as_inprocess",
 )  # fmt: skip
 # s a distributed tick may wait for a command: a team this big on 2 cores plans for long, and an
 # agent slower than the deadline would be taken for hung and the run would not be the same
@@ -67,34 +67,47 @@ def window_s(cells: int, agents: int) -> float:
     return 10.0 if agents * cells <= 15 * 400 * 400 else 2.0
 
 
-def config_for(map_name: str, agents: int, c_range: float, seed: int, time_limit: float) -> RunConfig:
+def config_for(
+    map_name: str, agents: int, c_range: float, seed: int, time_limit: float, fields: FieldBackend = "skfmm"
+) -> RunConfig:
     from deploy.inproc import trial_world_defaults
 
     base, goal = trial_world_defaults(map_name)
     return RunConfig(
         seed=seed, strategy="pred", map=map_name, base=base, goal=goal, time_limit=time_limit,
-        team=TeamConfig(n_agents=agents, c_range=c_range),
+        team=TeamConfig(n_agents=agents, c_range=c_range), fields=fields,
     )  # fmt: skip
 
 
 def kernel_ms(config: RunConfig) -> tuple[float, float]:
-    """One distance field from the goal, and one cold Alg. 1 plan of the team at its start (ms)."""
+    """One distance field from the goal, and one cold Alg. 1 plan of the team at its start (ms),
+    on the robots' backend (`fast`'s compile is not counted: the launcher warms it first)."""
     import time
 
     from agent.chain import plan_chain
     from agent.fields import FieldCache, distance_field
+    from agent.marcher import warm
     from deploy.inproc import trial_world
     from deploy.trials import door_centres, generate
 
     world = trial_world(config)
     scenario = generate(world, config)
-    grid = world.prior
+    grid, backend = world.prior, config.fields
+    warm()
     t = time.perf_counter()
-    distance_field(grid, world.goal)
+    distance_field(grid, world.goal, backend=backend)
     field_ms = (time.perf_counter() - t) * 1e3
     agents = dict(enumerate(scenario.agents))
     t = time.perf_counter()
-    plan_chain(grid, agents, world.base, world.goal, config.team.c_range, FieldCache(), door_centres(world))
+    plan_chain(
+        grid,
+        agents,
+        world.base,
+        world.goal,
+        config.team.c_range,
+        FieldCache(backend=backend),
+        door_centres(world),
+    )
     return field_ms, (time.perf_counter() - t) * 1e3
 
 
@@ -107,7 +120,8 @@ def measure(config: RunConfig, distributed: bool) -> list[dict]:
     field_ms, alg1_ms = kernel_ms(config)
     common = {
         "map": config.map, "cells": shape[0] * shape[1], "agents": config.team.n_agents,
-        "c_range": config.team.c_range, "field_ms": round(field_ms, 2), "alg1_cold_ms": round(alg1_ms, 1),
+        "fields": config.fields, "c_range": config.team.c_range, "field_ms": round(field_ms, 2),
+        "alg1_cold_ms": round(alg1_ms, 1),
     }  # fmt: skip
     r, per_s = loop_rate(config)
     rows = [{
@@ -135,6 +149,7 @@ def bench_scale(
     time_limit: float | None = None,
     distributed: bool = True,
     distributed_cells: int = 400 * 400,
+    fields: FieldBackend = "skfmm",
     say: Callable[[str], None] = lambda _msg: None,
 ) -> list[dict]:
     from world_sim.maps import load_map
@@ -154,7 +169,7 @@ def bench_scale(
             say(f"{map_name}, {agents} agents, c_range {c_range:g} m ({relays} relays)")
             cells = int(np.prod(load_map(map_name).walls.shape))
             window = time_limit if time_limit is not None else window_s(cells, agents)
-            config = config_for(map_name, agents, c_range, seed, window)
+            config = config_for(map_name, agents, c_range, seed, window, fields)
             for row in measure(config, distributed and cells <= distributed_cells):
                 rows.append({**row, "relays": relays})
                 say(f"  {row['mode']}: {row['ticks_per_s']:.2f} ticks/s ({row['status']})")
@@ -179,7 +194,7 @@ def read_csv(path: Path) -> list[dict]:
 
     with path.open() as f:
         return [
-            {k: (v if k in ("map", "mode", "status") else num(v)) for k, v in r.items()}
+            {k: (v if k in ("map", "fields", "mode", "status") else num(v)) for k, v in r.items()}
             for r in csv.DictReader(f)
         ]
 

@@ -8,6 +8,9 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Strategy = Literal["full", "search", "pred"]
 STRATEGIES: tuple[str, ...] = ("full", "search", "pred")
+# the distance-field engine the robots plan with: scikit-fmm (the reference) or the compiled one
+FieldBackend = Literal["skfmm", "fast"]
+FIELD_BACKENDS: tuple[str, ...] = ("skfmm", "fast")
 
 
 class _Strict(BaseModel):
@@ -61,6 +64,7 @@ class RunConfig(_Strict):
     trial: TrialConfig = TrialConfig()
     radio: RadioConfig = RadioConfig()
     cycle_fix: bool = True  # Pred: break mutual interceptions (paper, end of Sect. 5)
+    fields: FieldBackend = "skfmm"  # the robots' field engine; the trial itself is made on skfmm
 
     @property
     def max_ticks(self) -> int:

@@ -26,6 +26,7 @@ class Mission:
     # opened, so a team does not give up on a chain before it has looked at them
     doors: tuple[tuple[float, float, float, float], ...] = ()
     cycle_fix: bool = True  # Pred: on a detected cycle, one group keeps its chain (paper Sect. 5)
+    fields: str = "skfmm"  # the field engine the robots plan with (protocol.config.FIELD_BACKENDS)
 
     @property
     def n_agents(self) -> int:
@@ -50,6 +51,7 @@ class Mission:
                 "strategy": self.strategy,
                 "doors": [list(d) for d in self.doors],
                 "cycle_fix": self.cycle_fix,
+                "fields": self.fields,
             },
             use_bin_type=True,
         )
@@ -70,4 +72,5 @@ class Mission:
             strategy=d["strategy"],
             doors=tuple(tuple(float(v) for v in r) for r in d.get("doors", ())),
             cycle_fix=bool(d.get("cycle_fix", True)),
+            fields=str(d.get("fields", "skfmm")),
         )

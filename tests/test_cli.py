@@ -28,6 +28,16 @@ def test_run_json_prints_one_object_with_the_result_fields():
     assert all(set(c) == {"agent", "x", "y"} for c in r["chain"])
 
 
+def test_run_plans_on_the_field_engine_asked_for():
+    """`--fields fast` reaches the robots (the trial itself is made on skfmm either way)."""
+    for backend in ("skfmm", "fast"):
+        p = relink("run", "--inproc", "--strategy", "full", "--seed", "8", "--fields", backend, "--json")
+        assert p.returncode == 0, p.stderr
+        assert json.loads(p.stdout)["status"] == "success"
+    p = relink("run", "--inproc", "--fields", "fmm")
+    assert p.returncode == 2 and "--fields: invalid choice: 'fmm'" in p.stderr
+
+
 def test_scenario_export_writes_the_documented_arrays(tmp_path):
     out = tmp_path / "s.npz"
     p = relink("scenario", "export", "--seed", "3", "--out", str(out))

@@ -49,21 +49,23 @@ def test_same_seed_gives_the_same_result():
     assert a == b
 
 
-@pytest.mark.e2e  # six whole office trials, about 10 s
-def test_a_field_cache_kept_from_trial_to_trial_changes_no_result():
-    """A benchmark worker keeps its fields between trials: trials on one building share the
-    prior map's (the staging plan, every agent's first plans), and the results stay the same."""
-    from deploy.inproc import team_fields
-
-    kept = team_fields(7)
-    for seed, strategy in ((SOLVABLE_SEED, "pred"), (SOLVABLE_SEED + 1, "pred"), (SOLVABLE_SEED, "full")):
-        cfg = RunConfig(seed=seed, strategy=strategy)
-        before = kept.computed
+@pytest.mark.e2e  # eight whole office trials, about 15 s
+def test_field_caches_kept_from_trial_to_trial_change_no_result():
+    """A benchmark worker keeps its fields between trials, per backend: trials on one building
+    share the prior map's (the staging plan, every agent's first plans), and the results stay
+    the same, also when the robots plan on `fast` beside a trial made on `skfmm`."""
+    kept: dict = {}
+    runs = ((SOLVABLE_SEED, "pred", "skfmm"), (SOLVABLE_SEED + 1, "pred", "skfmm"))
+    runs += ((SOLVABLE_SEED, "full", "skfmm"), (SOLVABLE_SEED + 1, "pred", "fast"))
+    for n, (seed, strategy, backend) in enumerate(runs):
+        cfg = RunConfig(seed=seed, strategy=strategy, fields=backend)
+        before = sum(c.computed for c in kept.values())
         warm = run_trial(cfg, fields=kept).model_dump(exclude={"wall_s"})
-        fresh = team_fields(7)
+        fresh: dict = {}
         assert warm == run_trial(cfg, fields=fresh).model_dump(exclude={"wall_s"})
-        if seed != SOLVABLE_SEED or strategy != "pred":
-            assert kept.computed - before < fresh.computed  # it did serve the later trials
+        assert set(fresh) == {"skfmm", backend}  # the trial made on skfmm, the plans on backend
+        if n:  # it did serve the later trials
+            assert sum(c.computed for c in kept.values()) - before < sum(c.computed for c in fresh.values())
 
 
 def test_full_succeeds_on_a_solvable_trial_within_its_bound_and_the_chain_holds_on_the_truth(office):

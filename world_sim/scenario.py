@@ -181,4 +181,5 @@ def mission_of(scenario: Scenario, config: RunConfig) -> Mission:
         config.strategy,
         doors,
         config.cycle_fix,
+        config.fields,
     )
