@@ -7,20 +7,19 @@ from collections import OrderedDict
 
 import numpy as np
 
+from agent import _descent as _compiled
 from protocol.geometry import distance, line_of_sight
 from protocol.grid import OccupancyGrid
 
 Point = tuple[float, float]
 
-# 8-neighbourhood with step lengths in cells
-_NEIGHBOURS = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
-
 
 def descend(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point) -> list[Point] | None:
     """Cell path from `start` down the field to its source `target`; None if unreachable.
 
-    Each step goes to the lowest of the 8 neighbours (the first in `_NEIGHBOURS` order on a
-    tie) while it is lower than the cell itself. Diagonal steps that would cut a wall corner
+    Each step goes to the lowest of the 8 neighbours while it is lower than the cell itself;
+    on a tie the first in the order (row, col) offsets (-1, 0), (1, 0), (0, -1), (0, 1),
+    (-1, -1), (-1, 1), (1, -1), (1, 1). Diagonal steps that would cut a wall corner
     are not taken, so every step is free.
     """
     found = _descent(field, grid, start)
@@ -28,39 +27,17 @@ def descend(field: np.ndarray, grid: OccupancyGrid, start: Point, target: Point)
 
 
 def _descent(field: np.ndarray, grid: OccupancyGrid, start: Point) -> tuple[list[int], dict] | None:
-    """The cells (flat indices) of the descent from `start`, and the field's memo of path
-    tails (see `plan_path`). The descent from a cell is always the same, so one that meets a
-    cell an earlier descent of the field went through takes that one's cells from there on."""
+    """The cells (flat indices) of the descent from `start` (compiled: agent/_descent.c, the
+    rule of `descend`), and the field's memo of path tails (see `plan_path`)."""
     row, col = grid.cell_of(*start)
     if not grid.in_bounds(row, col) or not math.isfinite(field[row, col]):
         return None
     memo = _memo(field, grid)
-    through, tails = memo if memo is not None else ({}, {})
     ny, nx = field.shape
-    occ = grid.occupied
-    steps: list[int] = []
-    for _ in range(ny * nx):
-        here = row * nx + col
-        known = through.get(here)
-        if known is not None:
-            earlier, k = known
-            steps += earlier[k + 1 :]
-            break
-        through[here] = (steps, len(steps) - 1)  # where it is in this descent (-1: the start)
-        best, best_rc = field[row, col], None
-        for dr, dc in _NEIGHBOURS:
-            r, c = row + dr, col + dc
-            if not (0 <= r < ny and 0 <= c < nx) or occ[r, c]:
-                continue
-            if dr and dc and (occ[row + dr, col] or occ[row, col + dc]):
-                continue
-            if field[r, c] < best:
-                best, best_rc = field[r, c], (r, c)
-        if best_rc is None:
-            break
-        row, col = best_rc
-        steps.append(row * nx + col)
-    return steps, tails
+    steps = _compiled.descent(
+        np.ascontiguousarray(field, dtype=np.float64), grid.flat_occupied, ny, nx, row, col
+    )
+    return steps, ({} if memo is None else memo)
 
 
 def _points(grid: OccupancyGrid, start: Point, steps: list[int], target: Point) -> list[Point]:
@@ -71,27 +48,26 @@ def _points(grid: OccupancyGrid, start: Point, steps: list[int], target: Point) 
     return [(float(start[0]), float(start[1])), *cells, (float(target[0]), float(target[1]))]
 
 
-_memos: OrderedDict[tuple, tuple[np.ndarray, dict, dict]] = OrderedDict()
-_MEMO_CELLS = 20000  # cells remembered per field before it starts afresh
+_memos: OrderedDict[tuple, tuple[np.ndarray, dict]] = OrderedDict()
+_MEMO_CELLS = 20000  # tails remembered per field before it starts afresh
 
 
-def _memo(field: np.ndarray, grid: OccupancyGrid) -> tuple[dict, dict] | None:
-    """A field's memo of descents (cell -> the descent through it and where) and of pulled
-    tails, for the read-only fields of a `FieldCache` (by identity): a field is descended
-    from many starts while its map holds, and the descents soon merge."""
+def _memo(field: np.ndarray, grid: OccupancyGrid) -> dict | None:
+    """A field's memo of pulled tails, for the read-only fields of a `FieldCache` (by
+    identity): a field is descended from many starts while its map holds, and the descents
+    soon merge into the same cells."""
     if field.flags.writeable:
         return None
     key = (id(field), grid.digest)
     hit = _memos.get(key)
     if hit is None or hit[0] is not field:
-        hit = _memos[key] = (field, {}, {})
+        hit = _memos[key] = (field, {})
         while len(_memos) > 16:
             _memos.popitem(last=False)
     _memos.move_to_end(key)
-    if len(hit[1]) > _MEMO_CELLS or len(hit[2]) > _MEMO_CELLS:
+    if len(hit[1]) > _MEMO_CELLS:
         hit[1].clear()
-        hit[2].clear()
-    return hit[1], hit[2]
+    return hit[1]
 
 
 def shortcut(grid: OccupancyGrid, pts: list[Point], cells=None, tails=None) -> list[Point]:

@@ -177,10 +177,6 @@ def launch(
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)  # a plain `kill` cleans up like Ctrl-C
     scenario = generate(trial_world(config), config)
-    if config.fields == "fast":
-        from agent.marcher import warm
-
-        warm()  # compiled once into numba's on-disk cache here, so that each agent only loads it
     keep_dir = options.out is not None
     run_dir = Path(options.out) if keep_dir else Path(tempfile.mkdtemp(prefix="relink-run-"))
     run_dir.mkdir(parents=True, exist_ok=True)

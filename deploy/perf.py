@@ -111,9 +111,6 @@ def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
     (`distance_field.fast`, say), timed in turns so that both see the machine's same hour."""
     from agent.chain import plan_chain
     from agent.fields import BACKENDS, FieldCache, distance_field
-    from agent.marcher import warm
-
-    warm()  # the fast backend's compile (or cache load) is not a field's cost
 
     grid, agents, base, goal, c, seed = planning_scene(config)
     moved = {i: (x + 0.4, y) if grid.is_free(x + 0.4, y) else (x, y) for i, (x, y) in agents.items()}

@@ -81,19 +81,17 @@ def config_for(
 
 def kernel_ms(config: RunConfig) -> tuple[float, float]:
     """One distance field from the goal, and one cold Alg. 1 plan of the team at its start (ms),
-    on the robots' backend (`fast`'s compile is not counted: the launcher warms it first)."""
+    on the robots' backend."""
     import time
 
     from agent.chain import plan_chain
     from agent.fields import FieldCache, distance_field
-    from agent.marcher import warm
     from deploy.inproc import trial_world
     from deploy.trials import door_centres, generate
 
     world = trial_world(config)
     scenario = generate(world, config)
     grid, backend = world.prior, config.fields
-    warm()
     t = time.perf_counter()
     distance_field(grid, world.goal, backend=backend)
     field_ms = (time.perf_counter() - t) * 1e3

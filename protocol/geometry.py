@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from protocol import _los
 from protocol.grid import OccupancyGrid
 
 
@@ -85,48 +86,11 @@ def line_of_sight(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, f
 def first_blocked(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]) -> float | None:
     """Fraction of a->b at which the segment first enters an occupied cell, or None.
 
-    `supercover` walked inline, cell reads on the grid's bytes: the planner asks this some
-    hundred thousand times a trial (relay placement, path shortcuts, who hears whom)."""
-    occ = grid.flat_occupied
+    `supercover`'s walk compiled (protocol/_los.c), step for step in the same arithmetic:
+    the planner, the radio and the world ask this hundreds of thousands of times a trial."""
     ny, nx = grid.shape
-    row, col, end_row, end_col, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start(grid, a, b)
-    if not (0 <= row < ny and 0 <= col < nx) or occ[row * nx + col]:
-        return 0.0
-    n = abs(end_col - col) + abs(end_row - row)
-    while n > 0:
-        if abs(t_max_c - t_max_r) < 1e-9 and col != end_col and row != end_row:
-            t = t_max_c
-            if t > 1.0 + 1e-9:
-                return None
-            # exactly through a corner: both side cells are touched
-            r, c = row, col + step_c
-            if not (0 <= r < ny and 0 <= c < nx) or occ[r * nx + c]:
-                return t
-            r, c = row + step_r, col
-            if not (0 <= r < ny and 0 <= c < nx) or occ[r * nx + c]:
-                return t
-            col += step_c
-            row += step_r
-            t_max_c += t_delta_c
-            t_max_r += t_delta_r
-            n -= 2
-        elif row == end_row or (col != end_col and t_max_c < t_max_r):
-            t = t_max_c
-            if t > 1.0 + 1e-9:
-                return None
-            col += step_c
-            t_max_c += t_delta_c
-            n -= 1
-        else:
-            t = t_max_r
-            if t > 1.0 + 1e-9:
-                return None
-            row += step_r
-            t_max_r += t_delta_r
-            n -= 1
-        if not (0 <= row < ny and 0 <= col < nx) or occ[row * nx + col]:
-            return t
-    return None
+    x0, y0 = grid.origin
+    return _los.first_blocked(grid.flat_occupied, ny, nx, x0, y0, grid.resolution, a[0], a[1], b[0], b[1])
 
 
 def advance(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:

@@ -419,3 +419,39 @@ def test_advance_does_not_leave_the_grid_on_a_tiny_sideways_move():
     g = _free(8, 8)
     end = advance(g, (2.0, 0.0), (2.1, -1e-11))
     assert g.is_free(*end), f"ended outside the grid at {end}"
+
+
+def _first_blocked_of_the_supercover(g: OccupancyGrid, a, b) -> float | None:
+    """The reference: the entry fraction of the first cell of the walk that is off the grid or occupied."""
+    ny, nx = g.shape
+    for t, r, c in supercover(g, a, b):
+        if not (0 <= r < ny and 0 <= c < nx) or g.occupied[r, c]:
+            return t
+    return None
+
+
+@SETTINGS
+@given(_OCC, _point(), _point())
+def test_first_blocked_is_the_first_blocked_cell_of_the_supercover(occ, a, b):
+    g = _grid(occ)
+    assert first_blocked(g, a, b) == _first_blocked_of_the_supercover(g, a, b)
+
+
+def test_first_blocked_agrees_with_the_supercover_on_the_office():
+    """The compiled walk and the Python one, to the last bit, on segments of every length and
+    direction over the office's walls, from cell centres, corners and anywhere."""
+    from world_sim.maps import load_map
+
+    g = load_map("office").prior
+    rng = np.random.default_rng(0)
+    lattice = rng.integers(0, 400, size=(1500, 4)) * 0.25
+    anywhere = rng.uniform(-1.0, 101.0, size=(1500, 4))
+    for x0, y0, x1, y1 in np.vstack([lattice, anywhere]):
+        a, b = (float(x0), float(y0)), (float(x1), float(y1))
+        assert first_blocked(g, a, b) == _first_blocked_of_the_supercover(g, a, b), (a, b)
+
+
+def test_first_blocked_refuses_a_coordinate_that_is_not_finite():
+    g = _free(4, 4)
+    with pytest.raises(ValueError, match="not finite"):
+        first_blocked(g, (0.5, 0.5), (math.inf, 0.5))

@@ -356,6 +356,47 @@ def test_chain_feasible_is_plan_chain_ok():
     assert {(True, True), (False, False)} <= answers
 
 
+def _descent_in_python(field: np.ndarray, grid: OccupancyGrid, start) -> list:
+    """The rule `descend` states, cell by cell in Python: the reference for the compiled one."""
+    row, col = grid.cell_of(*start)
+    ny, nx = field.shape
+    occ, out = grid.occupied, []
+    order = [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)]
+    while True:
+        best, best_rc = field[row, col], None
+        for dr, dc in order:
+            r, c = row + dr, col + dc
+            if not (0 <= r < ny and 0 <= c < nx) or occ[r, c]:
+                continue
+            if dr and dc and (occ[row + dr, col] or occ[row, col + dc]):
+                continue
+            if field[r, c] < best:
+                best, best_rc = field[r, c], (r, c)
+        if best_rc is None:
+            return out
+        row, col = best_rc
+        out.append(grid.center_of(row, col))
+
+
+@pytest.mark.parametrize("backend", ["skfmm", "fast"])
+def test_the_compiled_descent_steps_to_the_cells_the_rule_gives(backend):
+    """On office fields, and on the same fields floored to whole metres (ties everywhere: the
+    order of the neighbours decides), from starts anywhere."""
+    rng = np.random.default_rng(11)
+    for _, grid in office_grids(range(2)):
+        free = np.argwhere(~grid.occupied)
+        for r, c in free[rng.integers(len(free), size=2)]:
+            src = grid.center_of(int(r), int(c))
+            marched = distance_field(grid, src, backend=backend)
+            for field in (marched, np.floor(marched)):
+                for r2, c2 in free[rng.integers(len(free), size=20)]:
+                    start = grid.center_of(int(r2), int(c2))
+                    if math.isfinite(field[r2, c2]):
+                        assert descend(field, grid, start, src)[1:-1] == _descent_in_python(
+                            field, grid, start
+                        )
+
+
 def test_descents_and_paths_that_reuse_earlier_ones_are_the_same_to_the_last_bit():
     """A cached (read-only) field keeps the descents and pulled tails of earlier paths; a
     writeable copy of it keeps none: every descent and pull is done afresh."""
