@@ -7,11 +7,11 @@ recovers exactly the cells the world looked at, with no rounding disagreement.
 from __future__ import annotations
 
 import math
-import threading
 from functools import lru_cache
 
 import numpy as np
 
+from protocol import _lidar as _compiled
 from protocol.grid import OccupancyGrid
 
 
@@ -39,74 +39,15 @@ def _template(n_beams: int, step: float, range_max: float) -> np.ndarray:
     return out
 
 
-_CHUNK = 24  # samples per beam examined at a time: most beams end early indoors
-_padded_cache: dict[tuple, tuple[np.ndarray, int]] = {}
-
-
-def _padded(grid: OccupancyGrid, pad: int) -> tuple[np.ndarray, int]:
-    """The grid as a flat array, its cells first and an occupied border `pad` cells wide after
-    them on each axis: no bounds checks, and no offset either. A cell less than `pad` outside
-    the grid on the low side has a negative index, which wraps (as numpy indices do) into the
-    border of the high side: row -1 into the last row, column -1 of row r into the last
-    column of row r - 1."""
-    key = (grid.digest, pad)
-    hit = _padded_cache.get(key)
-    if hit is None:
-        ny, nx = grid.shape
-        occ = np.ones((ny + pad, nx + pad), dtype=bool)
-        occ[:ny, :nx] = grid.occupied
-        hit = (occ.ravel(), nx + pad)
-        if len(_padded_cache) > 8:
-            _padded_cache.clear()
-        _padded_cache[key] = hit
-    return hit
-
-
 @lru_cache(maxsize=16)
 def _axes(n_beams: int, step: float, range_max: float, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """The template's x and y offsets apart, each contiguous (`seen_cells` reads them flat;
-    `cast` cuts them into chunks), times `scale`: a power of two, so the products are exact."""
+    """The template's x and y offsets apart, each contiguous (beams x samples, as `cast` and
+    `seen_cells` read them), times `scale`: a power of two, so the products are exact."""
     offs = _template(n_beams, step, range_max)
     ox, oy = np.ascontiguousarray(offs[..., 0] * scale), np.ascontiguousarray(offs[..., 1] * scale)
     ox.setflags(write=False)
     oy.setflags(write=False)
     return ox, oy
-
-
-@lru_cache(maxsize=16)
-def _chunks(n_beams: int, step: float, range_max: float, scale: float) -> tuple:
-    """The template cut into chunks of samples, (first sample, x offsets, y offsets), each
-    offset array (beams, samples of the chunk) contiguous: the beams still going are then
-    picked by whole rows (`take`), which numpy does far faster than a mixed index."""
-    ox, oy = _axes(n_beams, step, range_max, scale)
-    out = []
-    for s0 in range(0, ox.shape[1], _CHUNK):
-        cx, cy = np.ascontiguousarray(ox[:, s0 : s0 + _CHUNK]), np.ascontiguousarray(oy[:, s0 : s0 + _CHUNK])
-        cx.setflags(write=False)
-        cy.setflags(write=False)
-        out.append((s0, cx, cy))
-    return tuple(out)
-
-
-_scratch = threading.local()  # per thread: a bus callback may cast while the main loop does
-
-
-def _buffers(n_beams: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Work arrays for a chunk of every beam, kept and reused: a fresh array of this size per
-    step of every chunk cost more than the arithmetic done in it."""
-    bufs = getattr(_scratch, "bufs", None)
-    if bufs is None:
-        bufs = _scratch.bufs = {}
-    arrays = bufs.get((n_beams, width))
-    if arrays is None:
-        shape = (n_beams, width)
-        arrays = bufs[(n_beams, width)] = (
-            np.empty(shape),  # columns
-            np.empty(shape),  # rows, then flat indices in float
-            np.empty(shape, np.intp),  # flat indices
-            np.empty(shape, bool),  # occupied or not
-        )
-    return arrays
 
 
 def _power_of_two(resolution: float) -> bool:
@@ -126,62 +67,30 @@ def prepare(grid: OccupancyGrid, n_beams: int, range_max: float) -> None:
     ahead of the first scan: they are kept, and a process that starts cold would otherwise
     build them during its first tick."""
     step = sample_step(grid)
-    _chunks(n_beams, step, float(range_max), _scale(grid.resolution))
+    _axes(n_beams, step, float(range_max), _scale(grid.resolution))
     _axes(n_beams, step, float(range_max))
 
 
 def cast(grid: OccupancyGrid, x: float, y: float, n_beams: int, range_max: float) -> np.ndarray:
     """float32 ranges; inf where a beam meets nothing within range_max.
 
-    Beams are advanced a chunk of samples at a time and only those still free go on, so a
-    scan in a room costs a fraction of the full beams x samples array. The result is the
-    same as examining every sample with `OccupancyGrid.cells_of`: the same floor((p - origin)
-    / res) to the last bit (a zero origin is not subtracted, x - 0.0 being x, and a power-of-two
-    resolution is applied as a scaling by its inverse, which is exact). The arithmetic is done
-    in place, in work arrays kept between scans.
+    Each beam's samples are read in order up to the first in an occupied cell (or outside the
+    grid), by a compiled loop (protocol/_lidar.c) that releases the GIL. The result is the same
+    as examining every sample with `OccupancyGrid.cells_of`: the same floor((p - origin) / res)
+    to the last bit (a zero origin is not subtracted, x - 0.0 being x, and a power-of-two
+    resolution is applied as a scaling by its inverse, which is exact).
     """
     step = sample_step(grid)
     res = grid.resolution
     scale, power_of_two = _scale(res), _power_of_two(res)
-    chunks = _chunks(n_beams, step, float(range_max), scale)
-    pad = int(np.ceil(range_max / res)) + 2
-    flat, width = _padded(grid, pad)
+    ox, oy = _axes(n_beams, step, float(range_max), scale)
+    ny, nx = grid.shape
+    first = np.empty(n_beams, dtype=np.int64)
     x0, y0 = grid.origin[0] * scale, grid.origin[1] * scale
-    x, y = x * scale, y * scale
-    first = np.full(n_beams, -1, dtype=np.int64)
-    beam_ids = np.arange(n_beams)
-    live = None  # every beam until the first chunk stops some
-    for s0, ox, oy in chunks:
-        n = n_beams if live is None else live.size
-        cols, rows, flat_idx, hit = (b[:n] for b in _buffers(n_beams, ox.shape[1]))
-        if live is None:
-            np.add(ox, x, out=cols)
-            np.add(oy, y, out=rows)
-        else:
-            # modes other than numpy's default "raise" write straight into `out` (that one goes
-            # through a buffer of its own); the indices are all in range, so none is clipped
-            ox.take(live, axis=0, out=cols, mode="clip")
-            cols += x
-            oy.take(live, axis=0, out=rows, mode="clip")
-            rows += y
-        for v, o in ((cols, x0), (rows, y0)):
-            if o != 0.0:
-                v -= o
-            if not power_of_two:
-                v /= res
-            np.floor(v, out=v)
-        # the flat index of the padded grid, in float: whole numbers far below 2**53 are exact
-        rows *= width
-        rows += cols
-        flat_idx[...] = rows
-        flat.take(flat_idx, out=hit, mode="wrap")  # a negative index wraps, as `_padded` counts on
-        at = hit.argmax(axis=1)  # a beam's first occupied sample in the chunk, or 0 for none
-        got = hit[beam_ids[:n], at]
-        held = beam_ids if live is None else live
-        first[held[got]] = s0 + at[got]
-        live = held[~got]
-        if live.size == 0:
-            break
+    _compiled.first_hits(
+        grid.flat_occupied, ny, nx, ox, oy, n_beams, ox.shape[1],
+        x * scale, y * scale, x0, y0, res, not power_of_two, first,
+    )  # fmt: skip
     ranges = np.full(n_beams, np.inf, dtype=np.float32)
     found = first >= 0
     ranges[found] = ((first[found] + 1) * step).astype(np.float32)

@@ -257,19 +257,18 @@ def test_beams_leaving_the_grid_stop_at_its_edge_on_every_side(res, origin):
 
 
 @pytest.mark.parametrize("res, origin", [(0.25, (0.0, 0.0)), (0.1, (0.7, -1.1))])
-def test_cast_over_many_chunks_from_several_threads_is_cells_of(res, origin):
-    """Long beams on a sparse grid, so that most go on through every chunk of samples and the
-    beams still going are picked out chunk after chunk; cast from four threads at once, as a
-    bus callback and the main loop may, since the cast works in arrays it keeps."""
+def test_long_beams_cast_from_several_threads_are_cells_of(res, origin):
+    """Long beams on a sparse grid, most of them going on for dozens of samples; cast from four
+    threads at once (the compiled loop runs without the GIL), as a bus callback and the main
+    loop may."""
     rng = np.random.default_rng(11)
     g = OccupancyGrid(rng.random((70, 70)) < 0.03, res, origin)
     span = 70 * res
     points = [(origin[0] + u * span, origin[1] + v * span) for u, v in rng.uniform(0.2, 0.8, (24, 2))]
     range_max = 50 * res
     want = [_cast_by_cells_of(g, x, y, 360, range_max) for x, y in points]
-    past = np.mean([w > 2 * lidar._CHUNK * lidar.sample_step(g) for w in want])
-    assert past > 0.25  # a good share of the beams go on past two chunks (inf counts)
-    assert len(lidar._chunks(360, lidar.sample_step(g), range_max, lidar._scale(res))) >= 4
+    past = np.mean([w > 48 * lidar.sample_step(g) for w in want])
+    assert past > 0.25  # a good share of the beams go on past 48 samples (inf counts)
 
     def work(k: int) -> list[bool]:
         order = np.random.default_rng(k).permutation(len(points))
