@@ -1,6 +1,7 @@
-"""relink's compiled parts: the `fast` field backend's kernel (agent/_fmm.c), the descent of
-a path on a field (agent/_descent.c), the line of sight walk (protocol/_los.c) and the
-lidar's beams (protocol/_lidar.c). Everything else is declared in pyproject.toml."""
+"""relink's compiled parts, the inner loops of planning and sensing: the `fast` field
+backend's march (agent/_fmm.c), a path's descent on a field (agent/_descent.c), the free
+regions of a grid (agent/_regions.c), line of sight (protocol/_los.c) and the lidar's beams
+(protocol/_lidar.c). Everything else is declared in pyproject.toml."""
 
 from setuptools import Extension, setup
 
@@ -12,6 +13,7 @@ setup(
     ext_modules=[
         Extension("agent._fmm", ["agent/_fmm.c"], extra_compile_args=FLAGS),
         Extension("agent._descent", ["agent/_descent.c"], extra_compile_args=FLAGS),
+        Extension("agent._regions", ["agent/_regions.c"], extra_compile_args=FLAGS),
         Extension("protocol._los", ["protocol/_los.c"], extra_compile_args=FLAGS),
         Extension("protocol._lidar", ["protocol/_lidar.c"], extra_compile_args=FLAGS),
     ]

@@ -8,12 +8,15 @@ agents moved on an unchanged map costs none (the fields are cached by map and so
 
 from __future__ import annotations
 
+import importlib.machinery
+import importlib.util
 import math
-from collections.abc import Mapping, Sequence
+import sys
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from agent.fields import FieldCache, regions, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
@@ -183,6 +186,41 @@ def _farthest_visible(grid, pos, arc, cur, cur_s, c_range):
         if p is not None and line_of_sight(grid, cur, p):
             return p, float(arc[ok]) + distance(_at(pos, ok), p)
     return _at(pos, ok), float(arc[ok])
+
+
+def _scipy_solver() -> Callable:
+    """scipy's linear_sum_assignment, loaded alone where scipy ships it as the compiled module
+    `scipy.optimize._lsap`: the same solver (the same assignment on ties, which a trial's
+    course can turn on) without the rest of scipy.optimize, which costs an agent process
+    about 50 MB and a second of start-up. Elsewhere, the public import."""
+    name = "scipy.optimize._lsap"
+    if name in sys.modules:
+        return sys.modules[name].linear_sum_assignment
+    try:
+        import scipy
+
+        folder = Path(scipy.__file__).parent / "optimize"
+        path = next(
+            p for p in folder.iterdir() if p.name.startswith("_lsap.") and p.suffix in (".so", ".pyd")
+        )
+        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+        module = importlib.util.module_from_spec(importlib.util.spec_from_loader(name, loader))
+        loader.exec_module(module)
+        sys.modules[name] = module  # what scipy.optimize itself imports, if it is imported later
+        return module.linear_sum_assignment
+    except (ImportError, StopIteration, OSError, AttributeError):
+        from scipy.optimize import linear_sum_assignment
+
+        return linear_sum_assignment
+
+
+_solver: list[Callable] = []
+
+
+def linear_sum_assignment(cost: np.ndarray):
+    if not _solver:
+        _solver.append(_scipy_solver())
+    return _solver[0](cost)
 
 
 def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:

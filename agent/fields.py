@@ -16,8 +16,8 @@ from functools import lru_cache
 
 import numpy as np
 import skfmm
-from scipy import ndimage
 
+from agent import _regions
 from protocol.config import FIELD_BACKENDS as BACKENDS
 from protocol.config import FieldBackend as Backend
 from protocol.grid import OccupancyGrid
@@ -173,7 +173,10 @@ def regions(grid: OccupancyGrid, cache: FieldCache) -> np.ndarray:
     key = ("regions", grid.digest)
     labels = cache.extra.get(key)
     if labels is None:
-        labels = cache.extra[key] = ndimage.label(~grid.occupied)[0]
+        labels = np.empty(grid.shape, dtype=np.int32)
+        _regions.label(grid.flat_occupied, *grid.shape, labels)  # compiled: agent/_regions.c
+        labels.setflags(write=False)
+        cache.extra[key] = labels
     return labels
 
 

@@ -157,6 +157,56 @@ def test_assignment_equals_brute_force(shape, seed):
         assert sum(cost[r, c] for r, c in pairs) == pytest.approx(best)
 
 
+_TIED_COSTS = """
+import numpy as np
+rng = np.random.default_rng(9)
+costs = []
+for agents, goals in ((7, 7), (15, 9), (50, 30)):
+    for _ in range(10):
+        cost = rng.integers(0, 4, size=(agents, goals)).astype(float)
+        cost[1] = cost[0]  # two agents in one cell cost the same to every goal
+        costs.append(cost)
+    costs.append(np.ones((agents, goals)))
+"""
+
+
+def test_the_assignment_solver_is_scipys_own_ties_and_all():
+    """Loaded alone (in a process that never imports scipy.optimize), it is scipy's solver:
+    the same pairs as scipy.optimize's on exact ties, rectangular and constant costs too."""
+    import json
+    import subprocess
+    import sys
+
+    from scipy.optimize import linear_sum_assignment
+
+    alone = _TIED_COSTS + (
+        "import json, sys\n"
+        "from agent.chain import linear_sum_assignment\n"
+        "out = [[a.tolist() for a in linear_sum_assignment(c)] for c in costs]\n"
+        "assert 'scipy.optimize' not in sys.modules\n"
+        "print(json.dumps(out))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", alone], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    scope: dict = {}
+    exec(_TIED_COSTS, scope)
+    want = [[a.tolist() for a in linear_sum_assignment(c)] for c in scope["costs"]]
+    assert json.loads(p.stdout) == want
+
+
+def test_regions_are_the_4_connected_free_regions_numbered_as_ndimage_does():
+    from scipy import ndimage
+
+    from agent.fields import regions
+
+    rng = np.random.default_rng(4)
+    for p in (0.2, 0.45, 0.6):
+        grid = OccupancyGrid(rng.random((60, 80)) < p, 0.5)
+        np.testing.assert_array_equal(regions(grid, FieldCache()), ndimage.label(~grid.occupied)[0])
+    for _, grid in office_grids(range(1)):
+        np.testing.assert_array_equal(regions(grid, FieldCache()), ndimage.label(~grid.occupied)[0])
+
+
 def test_unused_agents_stay_out_of_the_chain():
     grid, base, goal = corridor(45.0)
     agents = {i: (4.0 + 2 * i, 3.0) for i in range(6)}
