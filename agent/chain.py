@@ -8,22 +8,18 @@ agents moved on an unchanged map costs none (the fields are cached by map and so
 
 from __future__ import annotations
 
-import importlib.machinery
-import importlib.util
 import math
-import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from agent.assignment import assign
 from agent.fields import FieldCache, regions, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
-UNREACHABLE_COST = 1e9  # large and finite: linear_sum_assignment rejects inf
 # weight (1/m) of the squared distances that break ties between assignments of equal total
 # distance: agents strung along one corridor toward goals further along it cost the same
 # whichever goes where, and an arbitrary pick that flips as they move swaps their goals back
@@ -186,56 +182,6 @@ def _farthest_visible(grid, pos, arc, cur, cur_s, c_range):
         if p is not None and line_of_sight(grid, cur, p):
             return p, float(arc[ok]) + distance(_at(pos, ok), p)
     return _at(pos, ok), float(arc[ok])
-
-
-def _scipy_solver() -> Callable:
-    """scipy's linear_sum_assignment, loaded alone where scipy ships it as the compiled module
-    `scipy.optimize._lsap`: the same solver (the same assignment on ties, which a trial's
-    course can turn on) without the rest of scipy.optimize, which costs an agent process
-    about 50 MB and a second of start-up. Elsewhere, the public import."""
-    name = "scipy.optimize._lsap"
-    if name in sys.modules:
-        return sys.modules[name].linear_sum_assignment
-    try:
-        import scipy
-
-        folder = Path(scipy.__file__).parent / "optimize"
-        path = next(
-            p for p in folder.iterdir() if p.name.startswith("_lsap.") and p.suffix in (".so", ".pyd")
-        )
-        loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-        module = importlib.util.module_from_spec(importlib.util.spec_from_loader(name, loader))
-        loader.exec_module(module)
-        sys.modules[name] = module  # what scipy.optimize itself imports, if it is imported later
-        return module.linear_sum_assignment
-    except (ImportError, StopIteration, OSError, AttributeError):
-        from scipy.optimize import linear_sum_assignment
-
-        return linear_sum_assignment
-
-
-_solver: list[Callable] = []
-
-
-def linear_sum_assignment(cost: np.ndarray):
-    if not _solver:
-        _solver.append(_scipy_solver())
-    return _solver[0](cost)
-
-
-def assign(cost: np.ndarray) -> list[tuple[int, int]] | None:
-    """Hungarian assignment of agents (rows) to goals (columns) minimising total distance.
-
-    Every goal gets one agent; with more agents than goals the spare ones get none. inf
-    (unreachable) becomes a large finite cost, and an assignment that needs one is None.
-    """
-    cost = np.where(np.isfinite(cost), cost, UNREACHABLE_COST)
-    if cost.shape[0] < cost.shape[1]:
-        return None
-    rows, cols = linear_sum_assignment(cost)
-    if np.any(cost[rows, cols] >= UNREACHABLE_COST):
-        return None
-    return [(int(r), int(c)) for r, c in zip(rows, cols, strict=True)]
 
 
 def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache) -> ChainGoals:

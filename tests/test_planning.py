@@ -10,12 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from agent.assignment import assign
 from agent.chain import (
     LINE_OF_SIGHT,
     NO_PATH,
     NOT_ENOUGH_AGENTS,
     UNREACHABLE,
-    assign,
     chain_feasible,
     plan_chain,
 )
@@ -181,7 +181,7 @@ def test_the_assignment_solver_is_scipys_own_ties_and_all():
 
     alone = _TIED_COSTS + (
         "import json, sys\n"
-        "from agent.chain import linear_sum_assignment\n"
+        "from agent.assignment import linear_sum_assignment\n"
         "out = [[a.tolist() for a in linear_sum_assignment(c)] for c in costs]\n"
         "assert 'scipy.optimize' not in sys.modules\n"
         "print(json.dumps(out))\n"
