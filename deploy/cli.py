@@ -423,6 +423,7 @@ def cmd_bench_perf(args) -> int:
         args.time_limit,
         distributed_run=not args.no_distributed,
         progress=lambda msg: print(f"relink bench perf: {msg}", file=sys.stderr, flush=True),
+        fields=args.fields,
     )
     print(json.dumps(result, indent=2) if args.json else table_text(result))
     return 0
@@ -598,6 +599,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--time-limit", type=float, default=600.0, help="simulated seconds per trial (600)")
     b.add_argument("--no-distributed", action="store_true", help="skip the distributed run (about a minute)")
+    _add_fields_arg(b)
     b.set_defaults(func=cmd_bench_perf)
     b = bsub.add_parser("scale", help="cost against team size (7-50) and map size (200-800 cells a side)")
     b.add_argument("--out", required=True, metavar="DIR", help="scale.csv and scale.png go here")

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.config import RunConfig
+from protocol.config import FieldBackend, RunConfig
 from protocol.results import TrialResult
 
 PERF_SEED = 8  # a trial where the team splits and Pred re-forms the chain (README's first run)
@@ -168,7 +168,9 @@ def split_team(mission, n_groups: int, rng: np.random.Generator, spread: float =
     raise RuntimeError(f"no split of {n} agents into {n_groups} groups found")
 
 
-def pred_steps(groups: tuple[int, ...] = (2, 3, 5), repeats: int = 5, seed: int = 0) -> dict:
+def pred_steps(
+    groups: tuple[int, ...] = (2, 3, 5), repeats: int = 5, seed: int = 0, fields: FieldBackend = "skfmm"
+) -> dict:
     """One Pred planning step (Alg. 2 and 3: every other group's predicted information and
     plan, then my group's plan) of an agent that sees `groups` groups: cold (no field cached,
     as after news that changed the map) and warm (the same step again)."""
@@ -179,7 +181,7 @@ def pred_steps(groups: tuple[int, ...] = (2, 3, 5), repeats: int = 5, seed: int 
     from deploy.trials import generate
     from world_sim.scenario import mission_of
 
-    config = RunConfig(strategy="pred", seed=PERF_SEED)
+    config = RunConfig(strategy="pred", seed=PERF_SEED, fields=fields)
     scenario = generate(trial_world(config), config)
     mission = mission_of(scenario, config)
     # what changed in the world, seen by agent 0 alone since the split: the others' predicted
@@ -202,7 +204,10 @@ def pred_steps(groups: tuple[int, ...] = (2, 3, 5), repeats: int = 5, seed: int 
 
 # -- inside in-process trials ---------------------------------------------------------------
 def inprocess(
-    seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0, step_seeds: tuple[int, ...] = STEP_SEEDS
+    seeds: tuple[int, ...] = (PERF_SEED,),
+    time_limit: float = 600.0,
+    step_seeds: tuple[int, ...] = STEP_SEEDS,
+    fields: FieldBackend = "skfmm",
 ) -> dict:
     """Pred's planning step by groups, lidar and belief per tick (in the trials of `seeds` and
     `step_seeds`); ticks per second and radio payload (of `seeds`).
@@ -234,18 +239,20 @@ def inprocess(
         Brain.step = counting_step
         try:
             for seed in seeds:
-                run_trial(RunConfig(seed=seed, strategy="pred", time_limit=time_limit))
+                run_trial(RunConfig(seed=seed, strategy="pred", time_limit=time_limit, fields=fields))
         finally:
             Brain.step = original_step
         for seed in step_seeds:
             if seed not in seeds:
-                run_trial(RunConfig(seed=seed, strategy="pred", time_limit=time_limit))
+                run_trial(RunConfig(seed=seed, strategy="pred", time_limit=time_limit, fields=fields))
     by_groups = defaultdict(list)
     for groups, dt in steps:
         by_groups[groups].append(dt)
     rate = {}
     for strategy in ("full", "pred"):
-        r, per_s = loop_rate(RunConfig(seed=seeds[0], strategy=strategy, time_limit=time_limit))
+        r, per_s = loop_rate(
+            RunConfig(seed=seeds[0], strategy=strategy, time_limit=time_limit, fields=fields)
+        )
         rate[strategy] = {"ticks": r.ticks, "wall_s": r.wall_s, "ticks_per_s": per_s}
     return {
         "seeds": list(seeds),
@@ -372,6 +379,25 @@ def distributed(
     }
 
 
+def end_to_end(config: RunConfig) -> float:
+    """Wall seconds of `relink run` as a user types it (the CLI's own start-up, the scenario,
+    every process started, the trial, everything stopped), on a free loopback port."""
+    import subprocess
+    import sys
+
+    from protocol.transport.session import free_loopback_endpoint
+
+    args = [sys.executable, "-m", "deploy.cli", "run", "--seed", str(config.seed), "--json"]
+    args += ["--strategy", config.strategy, "--fields", config.fields, "--listen", free_loopback_endpoint()]
+    args += ["--time-limit", str(config.time_limit)]
+    t = time.perf_counter()
+    p = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    wall = time.perf_counter() - t
+    if p.returncode != 0:
+        raise RuntimeError(f"relink run failed: {p.stderr.strip().splitlines()[-1:]}")
+    return wall
+
+
 def machine() -> dict:
     return {
         "machine": platform.machine(),
@@ -382,18 +408,23 @@ def machine() -> dict:
 
 
 def perf(repeats: int = 30, seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0,
-         distributed_run: bool = True, progress: Callable[[str], None] | None = None) -> dict:  # fmt: skip
+         distributed_run: bool = True, progress: Callable[[str], None] | None = None,
+         fields: FieldBackend = "skfmm") -> dict:  # fmt: skip
+    """Every figure; the kernels on both field backends, the rest with the robots on `fields`."""
     say = progress or (lambda _msg: None)
-    out = {"machine": machine()}
+    out = {"machine": machine(), "fields": fields}
     say("kernels: distance field, Alg. 1 cold and warm")
     out["kernels"] = kernels(repeats)
     say("pred planning steps at 2, 3 and 5 groups")
-    out["pred_step"] = pred_steps(repeats=max(3, repeats // 3))
+    out["pred_step"] = pred_steps(repeats=max(3, repeats // 3), fields=fields)
     say(f"in-process trials (seeds {', '.join(map(str, sorted({*seeds, *STEP_SEEDS})))})")
-    out["inprocess"] = inprocess(seeds, time_limit)
+    out["inprocess"] = inprocess(seeds, time_limit, fields=fields)
     if distributed_run:
         say("a distributed run (router, world, radio, base, agents as processes)")
-        out["distributed"] = distributed(RunConfig(seed=seeds[0], strategy="pred", time_limit=time_limit))
+        config = RunConfig(seed=seeds[0], strategy="pred", time_limit=time_limit, fields=fields)
+        out["distributed"] = distributed(config)
+        say(f"relink run --seed {seeds[0]}, end to end")
+        out["distributed"]["end_to_end_s"] = end_to_end(config)
     return out
 
 
@@ -415,6 +446,7 @@ def table_text(p: dict) -> str:
 
     rows = [
         ("machine", f"{m['machine']}, {m['cpus']} CPUs, Python {m['python']}"),
+        ("the robots' field backend (trials, Pred steps)", p.get("fields", "skfmm")),
         (f"distance field, {sc['cells'][0]} x {sc['cells'][1]} cells (ms)", _ms(k["distance_field"])),
         (f"Alg. 1 plan, {sc['agents']} agents, {sc['goals']} goals, cold (ms)", cold(k["alg1_cold"])),
         ("Alg. 1 plan, warm: same map, agents moved (ms)", _ms(k["alg1_warm"])),
@@ -444,6 +476,10 @@ def table_text(p: dict) -> str:
             (f"distributed run, {d['strategy']}, {d['agents']} agents (ticks/s)", f"{d['ticks_per_s']:.1f}"),
             ("distributed run, tick to tick (ms)", _ms(d["tick_interval"])),
             ("distributed run, tick 0 to tick 1 (ms)", f"{d['first_tick_interval_ms']:.0f}"),
+            (
+                "relink run, end to end (s)",
+                "-" if d.get("end_to_end_s") is None else f"{d['end_to_end_s']:.1f}",
+            ),
             ("radio delivery per tick (ms)", _ms(d["delivery"])),
             ("radio processing per tick (ms, median)", f"{d['radio_processing_ms_median']:.2f}"),
             ("bus bytes per agent per tick: radio sent / delivered", f"{b['tx']:.0f} / {b['rx']:.0f}"),

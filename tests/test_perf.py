@@ -51,9 +51,11 @@ def test_split_team_leaves_agent_0_alone_and_the_others_in_the_groups_asked_for(
 
 @pytest.mark.e2e
 def test_bench_perf_json_has_every_figure():
-    p = relink("bench", "perf", "--json", "--repeats", "1", "--time-limit", "3", timeout=300)
+    args = ("--json", "--repeats", "1", "--time-limit", "3", "--fields", "fast")
+    p = relink("bench", "perf", *args, timeout=300)
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
+    assert out["fields"] == "fast"
     k, i, d = out["kernels"], out["inprocess"], out["distributed"]
     for s in (k["distance_field"], k["alg1_cold"], k["alg1_warm"], i["world_lidar_per_tick"]):
         assert s["median_ms"] > 0
@@ -67,6 +69,9 @@ def test_bench_perf_json_has_every_figure():
     assert d["tick_interval"]["n"] == d["ticks"] - 1 and d["first_tick_interval_ms"] > 0
     assert all(d["bus_bytes_per_agent_tick"][kind] > 0 for kind in ("tx", "rx", "obs"))
     assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent"}
+    assert 0 < d["end_to_end_s"] < 300  # a whole `relink run` of the same trial
+    for name in ("distance_field", "alg1_cold"):
+        assert all(k[name][b]["median_ms"] > 0 for b in ("skfmm", "fast"))
     # the table gives a cold figure in fields as well: the VM's speed varies by the hour
     fields = k["alg1_cold"]["median_ms"] / k["distance_field"]["median_ms"]
     assert f"({fields:.1f} fields)" in perf.table_text(out)
