@@ -39,7 +39,7 @@ from protocol.transport.security import (
     agent_user,
     provision,
 )
-from protocol.transport.session import DEFAULT_ENDPOINT, SessionError
+from protocol.transport.session import DEFAULT_ENDPOINT, SessionError, ensure_listenable
 
 
 class LaunchError(RuntimeError):
@@ -174,6 +174,7 @@ def launch(
     trace: Trace | None = None,
 ) -> TrialResult:
     start = time.perf_counter()
+    ensure_listenable(options.listen)  # before anything is made or started
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)  # a plain `kill` cleans up like Ctrl-C
     scenario = generate(trial_world(config), config)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from protocol.transport.bus import SUPERVISED_ENV
 from protocol.transport.security import Tls
-from protocol.transport.session import SessionError, open_session
+from protocol.transport.session import SessionError, ensure_listenable, open_session
 
 
 def _acl(path: str) -> dict:
@@ -35,6 +35,7 @@ def run_router(
     acl = _acl(acl_file) if acl_file else None
     if users_file and not os.access(users_file, os.R_OK):
         raise SessionError(f"--users {users_file}: cannot read the user list")
+    ensure_listenable(listen)
     session = open_session("router", listen=[listen], users_file=users_file, acl=acl, tls=tls)
     how = "authenticated, access-controlled" if acl else ("authenticated" if users_file else "open")
     print(f"relink router: listening on {listen} ({how})", flush=True)

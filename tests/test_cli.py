@@ -137,3 +137,23 @@ def test_a_bad_fault_timeline_names_the_line(tmp_path, text, says):
     p = relink("faults", "run", str(t), "--connect", "tcp/127.0.0.1:1")
     assert p.returncode == 2 and says in p.stderr, p.stderr
     assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("command", [["run", "--seed", "8"], ["router"]])
+def test_a_port_in_use_gets_one_line_that_names_it_at_once(command):
+    """Another process listens on the port (another run's router, say): no router is started
+    beside it, no client waits for it; one line, exit 2, within seconds."""
+    import socket
+    import time
+
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        t = time.perf_counter()
+        p = relink(*command, "--listen", f"tcp/127.0.0.1:{port}", timeout=60)
+        took = time.perf_counter() - t
+    err = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(err) == 1, p.stderr
+    assert f"port {port} is in use" in err[0] and "Traceback" not in p.stderr
+    assert took < 5

@@ -6,6 +6,7 @@ known path and nothing is discovered behind the user's back.
 
 from __future__ import annotations
 
+import errno
 import json
 import socket
 import time
@@ -27,6 +28,33 @@ def free_loopback_endpoint() -> str:
 
 class SessionError(RuntimeError):
     """The bus cannot be reached or an endpoint is unusable: one line for the user."""
+
+
+def ensure_listenable(endpoint: str) -> None:
+    """Refuse at once a tcp/ or tls/ endpoint whose port another process listens on (another
+    run's router, say): a router started there would fail, and its clients would wait for a
+    bus that is someone else's. Ports only lingering from a closed connection pass."""
+    proto, _, address = endpoint.partition("/")
+    host, sep, port = address.rpartition(":")
+    if proto not in ("tcp", "tls") or not sep or not port.isdigit():
+        return
+    host = host.strip("[]") or "0.0.0.0"
+    try:
+        infos = socket.getaddrinfo(host, int(port), type=socket.SOCK_STREAM)
+    except OSError as exc:
+        raise SessionError(f"endpoint {endpoint}: cannot resolve {host!r} ({exc.strerror})") from None
+    family, kind, _, _, where = infos[0]
+    with socket.socket(family, kind) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(where)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise SessionError(
+                    f"{endpoint}: port {port} is in use (another relink run or router listens there); "
+                    "pick a free one with --listen"
+                ) from None
+            raise SessionError(f"{endpoint}: cannot listen there ({exc.strerror})") from None
 
 
 def session_config(
