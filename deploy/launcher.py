@@ -104,6 +104,11 @@ class Supervisor:
         self.children.append(child)
         return child
 
+    def lost_agents(self) -> list[int]:
+        """The agents whose processes have ended so far (killed, crashed, never started)."""
+        return sorted(int(c.name.split("-")[1]) for c in self.children
+                      if c.name.startswith("agent-") and c.proc.poll() is not None)  # fmt: skip
+
     def expect_death(self, name: str) -> None:
         """A child that is meant to die (an injected agent-kill): its end is not a failure."""
         self.expected.add(name)
@@ -264,6 +269,8 @@ def _supervise(
     trace: Trace | None,
 ) -> TrialResult:
     sent = 0
+    started = False  # the world is ticking (it publishes its state from tick 0 on)
+    said_lost = 0.0  # when the agents lost before the start were last told to the world
     timeline = list(options.timeline)
     recorder = None
     if options.record is not None:
@@ -290,6 +297,7 @@ def _supervise(
                     sup.expect_death(f"agent-{fault.agent}")
             if d is not None and d.key == keys.state():
                 state = bus.decode(d, WorldState)
+                started = started or state is not None
                 if state is not None:
                     if progress is not None:
                         progress(state.k, state.max_ticks)
@@ -301,6 +309,12 @@ def _supervise(
                         bus.publish(keys.ctl("fault"), encode(fault))
                     sent = now
             dead = sup.failed()
+            if not started and time.monotonic() - said_lost > 1.0:
+                # a robot lost before it was up has no liveliness to lose: the world is told (again
+                # each second, until it ticks: it may not have been listening yet)
+                for i in sup.lost_agents():
+                    bus.publish(keys.ctl("fault"), encode(Fault(kind="agent-kill", agent=i)))
+                said_lost = time.monotonic()
             if dead is not None:
                 time.sleep(0.5)  # the world may have ended the trial and the end be on its way
                 d = bus.recv(timeout=0.5)

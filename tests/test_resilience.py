@@ -134,6 +134,39 @@ def test_an_agent_killed_is_seen_dead_and_the_trial_goes_on_without_it(tmp_path)
     assert _gone(ep, 10) == []
 
 
+def test_an_agent_killed_before_it_is_up_is_a_lost_robot_and_the_trial_ends_with_a_result(tmp_path):
+    """SIGKILL to agent 3 as soon as its process exists, before it can announce itself: the
+    launcher tells the world, which starts without it (where it stood, radio off, named in
+    `faults`) instead of waiting for it; the run ends with a result, nothing left behind."""
+    ep, out = free_endpoint(), tmp_path / "run"
+    run = start("run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json",
+                "--time-limit", "300")  # fmt: skip
+    try:
+        pid, deadline = None, time.monotonic() + 60
+        while pid is None and time.monotonic() < deadline:
+            try:
+                pid = _pid_of(ep, "--id", "3")
+            except (AssertionError, OSError):  # not started yet, or a process ending as it is read
+                time.sleep(0.01)
+        assert pid is not None, "agent 3 never started"
+        os.kill(pid, signal.SIGKILL)
+        run_out, run_err = run.communicate(timeout=180)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 0, run_err
+    assert "agent-3 was killed by signal 9; the trial goes on without it" in run_err
+    world_log = (out / "logs" / "world.log").read_text()
+    assert "6 of 7 agents, base and radio are up; tick 0" in world_log
+    assert "agent 3 is gone" not in world_log  # it never was up: no liveliness to lose
+    result = json.loads(run_out)
+    assert result["status"] == "success"  # the others find it silent; six suffice on seed 8
+    kinds = [(f["kind"], f["k"]) for f in result["faults"]]
+    assert kinds == [("agent-kill", 0), ("agent-dead", 0), ("radio-off", 0)]
+    assert 3 not in [link["agent"] for link in result["chain"]]
+    assert _gone(ep, 10) == []
+
+
 def test_the_world_dying_ends_the_run_and_everyone_exits_on_their_own(tmp_path):
     ep, out = free_endpoint(), tmp_path / "run"
     run = start(

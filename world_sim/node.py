@@ -93,7 +93,8 @@ class WorldNode:
             self._publish_map()
             self._await_team()
             self._publish_state([])
-            log.info("all %d agents, base and radio are up; tick 0", world.n)
+            up = world.n - len(self.lockstep.lost)
+            log.info("%d of %d agents, base and radio are up; tick 0", up, world.n)
             period = self.config.dt / self.options.realtime if self.options.realtime else None
             while not world.done and not self.stopped:
                 t0 = time.monotonic()
@@ -130,7 +131,7 @@ class WorldNode:
         return {
             keys.alive("radio", 0),
             keys.alive("base", BASE),
-            *(keys.alive("agent", i) for i in range(self.world.n)),
+            *(keys.alive("agent", i) for i in range(self.world.n) if i not in self.lockstep.lost),
         }
 
     def _await_team(self) -> None:
@@ -139,6 +140,12 @@ class WorldNode:
             d = self.bus.recv(timeout=max(0.0, deadline - time.monotonic()))
             if d is None:
                 gone = sorted(filter(None, map(self.keys.parse_alive, self._expected() - self.alive)))
+                if all(role == "agent" for role, _ in gone):  # robots lost before they were up
+                    for _, i in gone:
+                        log.warning("agent %d is not up after %g s: the trial starts without it", i,
+                                    self.options.startup_s)  # fmt: skip
+                        self._record(self.lockstep.lose(i))
+                    return
                 missing = ", ".join(f"{role} {ident}" for role, ident in gone)
                 raise StartupError(
                     f"not up after {self.options.startup_s:g} s: {missing} (a big team on a big map "
@@ -261,13 +268,20 @@ class WorldNode:
 
     def _take_fault(self, f: Fault) -> None:
         """Record a fault as it arrives; it applies from the next tick (map faults change the
-        truth in the next step, the others reach the radio and the agents in the next Tick)."""
+        truth in the next step, the others reach the radio and the agents in the next Tick).
+        An agent-kill before tick 0 is a robot lost before the start (its process died while
+        starting, say); said again, it is not recorded twice."""
+        before_start = self.tick_bytes is None
+        if f.kind == "agent-kill" and before_start and f.agent in self.lockstep.lost:
+            return
         try:
             self.world.inject(f)
         except ValueError as exc:
             log.warning("fault %s ignored: %s", f.kind, exc)
             return
         self.lockstep.fault(f)
+        if f.kind == "agent-kill" and before_start:  # no Tick yet to carry it to the agent
+            self._record(self.lockstep.lose(f.agent))
 
     def _record(self, events: list[WorldEvent]) -> None:
         for event in events:
