@@ -167,6 +167,37 @@ def test_an_agent_killed_before_it_is_up_is_a_lost_robot_and_the_trial_ends_with
     assert _gone(ep, 10) == []
 
 
+def test_an_agent_that_never_starts_is_lost_when_the_startup_runs_out(tmp_path):
+    """One process at a time, as on several hosts, and agent 6 never started (a bad --connect,
+    say): the world waits its --startup, then starts without it and prints a result."""
+    ep = free_endpoint()
+    common = ["--connect", ep]
+    procs = [start("router", "--listen", ep)]
+    try:
+        time.sleep(0.5)
+        world = start(
+            "world", "--seed", "8", "--strategy", "pred", "--startup", "6", "--time-limit", "10", *common
+        )
+        procs.append(world)
+        procs += [start("radio", *common), start("base", *common)]
+        procs += [start("agent", "--id", str(i), *common) for i in range(6)]
+        out, err = world.communicate(timeout=180)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            p.communicate(timeout=30)
+    assert world.returncode == 0, err
+    assert "agent 6 is not up after 6 s: the trial starts without it" in err
+    result = json.loads(out)
+    assert result["ticks"] > 0
+    assert [(f["kind"], f["detail"]) for f in result["faults"]] == [
+        ("agent-dead", "agent=6"),
+        ("radio-off", "agent=6"),
+    ]
+
+
 def test_the_world_dying_ends_the_run_and_everyone_exits_on_their_own(tmp_path):
     ep, out = free_endpoint(), tmp_path / "run"
     run = start(
