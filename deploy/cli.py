@@ -59,7 +59,7 @@ def _config(args) -> RunConfig:
 
     base, goal = trial_world_defaults(args.map, args.base, args.goal)
     team = TeamConfig() if args.agents is None else TeamConfig(n_agents=args.agents)
-    return RunConfig(
+    config = RunConfig(
         seed=args.seed,
         strategy=getattr(args, "strategy", "full"),
         map=args.map,
@@ -75,6 +75,25 @@ def _config(args) -> RunConfig:
         ),
         **({"time_limit": args.time_limit} if getattr(args, "time_limit", None) else {}),
     )
+    _note_doors(config)
+    return config
+
+
+def _note_doors(config: RunConfig) -> None:
+    """A map with fewer doors than a trial changes (a map_server map has none) makes trials of
+    the doors it has: said once, so that nobody takes them for the paper's."""
+    from deploy.inproc import trial_world
+    from deploy.trials import door_changes
+
+    closures, openings = door_changes(trial_world(config), config)
+    t = config.trial
+    if (closures, openings) != (t.closures, t.openings):
+        print(
+            f"relink: note: map {config.map} has doors for {closures} of a trial's {t.closures} closures "
+            f"and {openings} of its {t.openings} openings: its trials make those and drop "
+            f"{t.obstacles} obstacles",
+            file=sys.stderr,
+        )
 
 
 def _add_trial_args(p: argparse.ArgumentParser) -> None:

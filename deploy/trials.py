@@ -40,19 +40,11 @@ def generate(
     prior = world.prior
     agents = _place_team(world, prior, config, rng, cache or FieldCache())
 
+    closures, openings = door_changes(world, config)
     open_doors = sorted(d.name for d in world.doors if d.open)
     closed_doors = sorted(d.name for d in world.doors if not d.open)
-    if len(open_doors) < tc.closures or len(closed_doors) < tc.openings:
-        raise TrialError(
-            f"map {world.name!r} has {len(open_doors)} open and {len(closed_doors)} closed doors; "
-            f"the trial needs {tc.closures} closures and {tc.openings} openings"
-        )
-    events = [
-        ChangeEvent(0.0, "door-close", str(n)) for n in rng.choice(open_doors, tc.closures, replace=False)
-    ]
-    events += [
-        ChangeEvent(0.0, "door-open", str(n)) for n in rng.choice(closed_doors, tc.openings, replace=False)
-    ]
+    events = [ChangeEvent(0.0, "door-close", str(n)) for n in _pick(rng, open_doors, closures)]
+    events += [ChangeEvent(0.0, "door-open", str(n)) for n in _pick(rng, closed_doors, openings)]
     doors_now = {d.name: d.open for d in world.doors}
     for ev in events:
         doors_now[ev.door] = ev.kind == "door-open"
@@ -64,6 +56,17 @@ def generate(
         rr, cc = grid.rect_cells(*rect)
         grid = grid.with_cells(rr, cc, True)
     return Scenario(world, tuple(events), tuple(agents), seed, {"placement": tc.placement})
+
+
+def door_changes(world: WorldMap, config: RunConfig) -> tuple[int, int]:
+    """How many doors a trial closes and opens: what the trial asks for, or all the map has
+    where it has fewer (a map_server map has none: its trials drop obstacles only)."""
+    open_doors = sum(d.open for d in world.doors)
+    return min(config.trial.closures, open_doors), min(config.trial.openings, len(world.doors) - open_doors)
+
+
+def _pick(rng, names: list[str], n: int) -> list:
+    return list(rng.choice(names, n, replace=False)) if n else []
 
 
 def _place_team(

@@ -157,3 +157,24 @@ def test_a_port_in_use_gets_one_line_that_names_it_at_once(command):
     assert p.returncode == 2 and len(err) == 1, p.stderr
     assert f"port {port} is in use" in err[0] and "Traceback" not in p.stderr
     assert took < 5
+
+
+def test_a_map_server_map_runs_with_base_and_goal_from_the_flags(tmp_path):
+    """A ROS map_server PGM + YAML without doors, base or goal: --base and --goal are taken, and
+    its trials drop obstacles only, which the run says once."""
+    from world_sim.mapserver import write_pgm
+
+    img = np.full((80, 80), 254, dtype=np.uint8)  # 40 m x 40 m at 0.5 m, walled round
+    img[0, :] = img[-1, :] = img[:, 0] = img[:, -1] = 0
+    write_pgm(tmp_path / "room.pgm", img)
+    (tmp_path / "room.yaml").write_text(
+        "image: room.pgm\nresolution: 0.5\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    args = ("run", "--inproc", "--map", str(tmp_path / "room.yaml"), "--base", "3", "3", "--goal", "35", "35")
+    p = relink(*args, "--strategy", "full", "--json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["status"] == "success"
+    assert "has doors for 0 of a trial's 3 closures and 0 of its 5 openings" in p.stderr
+    p = relink("run", "--inproc", "--map", str(tmp_path / "room.yaml"))
+    assert p.returncode == 2 and "add `base: [x, y]` (metres) to the YAML or give --base X Y" in p.stderr

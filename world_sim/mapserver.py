@@ -189,7 +189,7 @@ def _point(doc: YamlDoc, which: str, given, spec_value):
     raise doc.error(
         (which,),
         f"missing key: a map_server map has no {which}; add `{which}: [x, y]` (metres) to the YAML "
-        f"or pass {which}=",
+        f"or give --{which} X Y",
     )
 
 
