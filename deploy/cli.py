@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -174,10 +175,47 @@ def _timeline(path: str | None):
     return load_timeline(path)
 
 
+LOG_LEVEL_ENV = "RELINK_LOG_LEVEL"  # how `--log-level` reaches the processes a run starts
+LOG_LEVELS = ("debug", "info", "warning", "error")
+
+
 def _processes_log() -> None:
     import logging
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
+    level = os.environ.get(LOG_LEVEL_ENV, "info").upper()
+    logging.basicConfig(level=level, format="%(asctime)s %(name)s %(levelname)s: %(message)s")
+
+
+def _add_common_args(parser: argparse.ArgumentParser) -> None:
+    """--zenoh-config and --log-level on every command, sub-command and node."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in dict.fromkeys(action.choices.values()):
+                _add_common_args(child)
+    if any("--zenoh-config" in a.option_strings for a in parser._actions):
+        return
+    parser.add_argument(
+        "--zenoh-config",
+        metavar="FILE.json5",
+        help="the site's Zenoh configuration (as ZENOH_CONFIG); relink keeps its mode, endpoints, "
+        "authentication, access control and scouting off over it",
+    )
+    parser.add_argument(
+        "--log-level", choices=LOG_LEVELS, help="relink's log (default info; Zenoh's own: RUST_LOG)"
+    )
+
+
+def _common_env(args) -> None:
+    """What --zenoh-config and --log-level say, put where this process and the ones it starts
+    read it; a configuration that Zenoh cannot read is refused before anything starts."""
+    from protocol.transport.session import ZENOH_CONFIG_ENV, site_config
+
+    if getattr(args, "zenoh_config", None):
+        os.environ[ZENOH_CONFIG_ENV] = args.zenoh_config
+    if getattr(args, "log_level", None):
+        os.environ[LOG_LEVEL_ENV] = args.log_level
+    if os.environ.get(ZENOH_CONFIG_ENV):
+        site_config()
 
 
 def _connect(args) -> tuple[str, ...]:
@@ -638,6 +676,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="in process only (default: distributed too, to 400 x 400)",
     )
     b.set_defaults(func=cmd_bench_scale)
+    _add_common_args(parser)
     return parser
 
 
@@ -649,6 +688,7 @@ def main(argv: list[str] | None = None) -> int:
     from deploy.errors import USER_ERRORS
 
     try:
+        _common_env(args)
         return args.func(args)
     except ValidationError as exc:
         err = exc.errors()[0]

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from procs import relink
+from procs import free_endpoint, relink
 
 pytestmark = pytest.mark.e2e  # every test runs the CLI as a subprocess
 
@@ -86,6 +86,7 @@ def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
         (["router", "--acl", "/nonexistent/acl.json"], "--acl /nonexistent/acl.json: cannot read"),
         (["monitor", "--credentials", "/nonexistent/m.cred"], "/nonexistent/m.cred: cannot read credentials"),
         (["faults", "run", "/nonexistent/t.yaml"], "/nonexistent/t.yaml"),
+        (["run", "--zenoh-config", "/nonexistent/z.json5"], "ZENOH_CONFIG=/nonexistent/z.json5: not a Zenoh"),
     ],
 )
 def test_bad_input_gets_one_line_and_exit_status_2(args, says):
@@ -178,3 +179,18 @@ def test_a_map_server_map_runs_with_base_and_goal_from_the_flags(tmp_path):
     assert "has doors for 0 of a trial's 3 closures and 0 of its 5 openings" in p.stderr
     p = relink("run", "--inproc", "--map", str(tmp_path / "room.yaml"))
     assert p.returncode == 2 and "add `base: [x, y]` (metres) to the YAML or give --base X Y" in p.stderr
+
+
+def test_a_run_takes_the_sites_zenoh_configuration_and_a_log_level(tmp_path):
+    """Every process of the run opens its session over the site's file (a lease of its own
+    here), and logs at the level asked for: no INFO lines at --log-level warning."""
+    site = tmp_path / "site.json5"
+    site.write_text("{ transport: { link: { tx: { lease: 4000 } } } }")
+    out = tmp_path / "run"
+    p = relink("run", "--seed", "8", "--strategy", "full", "--listen", free_endpoint(), "--json",
+               "--zenoh-config", str(site), "--log-level", "warning", "--out", str(out))  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["status"] == "success"
+    logs = {f.name: f.read_text() for f in (out / "logs").glob("*.log")}
+    assert {"world.log", "radio.log", "base.log", "agent-0.log"} <= set(logs)
+    assert not [name for name, text in logs.items() if " INFO: " in text]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 import socket
 import time
 from collections.abc import Sequence
@@ -57,6 +58,23 @@ def ensure_listenable(endpoint: str) -> None:
             raise SessionError(f"{endpoint}: cannot listen there ({exc.strerror})") from None
 
 
+ZENOH_CONFIG_ENV = "ZENOH_CONFIG"  # Zenoh's own variable: a site's configuration file (JSON5)
+
+
+def site_config() -> zenoh.Config:
+    """The site's Zenoh configuration (the file `ZENOH_CONFIG` names: lease, shared memory,
+    TLS it has, ...), or Zenoh's defaults. `session_config` sets over it what relink must keep:
+    the mode, the endpoints, no scouting, authentication and access control."""
+    path = os.environ.get(ZENOH_CONFIG_ENV)
+    if not path:
+        return zenoh.Config()
+    try:
+        return zenoh.Config.from_file(path)
+    except (zenoh.ZError, OSError) as exc:
+        why = str(exc).split(" at /")[0].strip().splitlines()[0] if str(exc) else type(exc).__name__
+        raise SessionError(f"{ZENOH_CONFIG_ENV}={path}: not a Zenoh configuration ({why})") from None
+
+
 def session_config(
     mode: str = "client",
     connect: Sequence[str] = (),
@@ -74,14 +92,13 @@ def session_config(
     for ep in (*connect, *listen):
         if "/" not in ep:
             raise SessionError(f"endpoint {ep!r}: expected PROTO/ADDRESS, e.g. {DEFAULT_ENDPOINT}")
-    conf = zenoh.Config()
+    conf = site_config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("scouting/gossip/enabled", "false")
-    if connect:
-        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    if listen:
-        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    # a site file's endpoints are not every node's: relink's own replace them
+    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     auth = {}
     if credentials is not None:
         auth.update(user=credentials.user, password=credentials.password)
@@ -111,6 +128,7 @@ def open_session(
 ) -> zenoh.Session:
     """Open a session; a client retries until the router answers or `timeout` passes (a
     router or peer that cannot listen fails at once)."""
+    zenoh.try_init_log_from_env()  # RUST_LOG=debug, say, shows Zenoh's own log
     conf_args = (mode, tuple(connect), tuple(listen))
     deadline = time.monotonic() + (timeout if mode == "client" else 0.0)
     while True:
