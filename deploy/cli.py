@@ -128,6 +128,7 @@ def cmd_run(args) -> int:
 
             options = LaunchOptions(
                 listen=args.listen,
+                connect=args.connect,
                 out=Path(args.out) / "logs" if args.out else None,
                 timeline=_timeline(args.faults),
                 hang_s=hang_s,
@@ -525,6 +526,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--out", metavar="DIR", help="write result, scenario, figure (and process logs) here")
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"router endpoint (default {DEFAULT_ENDPOINT})")
+    p.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="join the router already there (yours, or a site's) instead of starting one; "
+        "with --secrets DIR for a secured one, --insecure for an open one",
+    )
     p.add_argument("--faults", metavar="TIMELINE.yaml", help="run this fault timeline during the trial")
     p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
     p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")

@@ -49,6 +49,7 @@ class LaunchError(RuntimeError):
 @dataclass(frozen=True)
 class LaunchOptions:
     listen: str = DEFAULT_ENDPOINT
+    connect: str | None = None  # join the router already at this endpoint instead of starting one
     out: Path | None = None  # keep logs (and scenario, config) here; else a temporary directory
     timeline: Sequence[tuple[float, Fault]] = ()
     deadline_s: float = 10.0
@@ -179,7 +180,14 @@ def launch(
     trace: Trace | None = None,
 ) -> TrialResult:
     start = time.perf_counter()
-    ensure_listenable(options.listen)  # before anything is made or started
+    if options.connect is None:
+        ensure_listenable(options.listen)  # before anything is made or started
+    elif options.secure and options.secrets is None:
+        raise LaunchError(
+            f"--connect {options.connect}: a router relink did not start knows none of this run's "
+            "credentials; give --secrets DIR (the `relink secrets` its --users and --acl came from) "
+            "or --insecure for an open router"
+        )
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)  # a plain `kill` cleans up like Ctrl-C
     scenario = generate(trial_world(config), config)
@@ -191,7 +199,7 @@ def launch(
     config_file.write_text(config.model_dump_json(indent=2))
     run_id = options.run
     keys = Keys(run_id)
-    ep = options.listen
+    ep = options.connect or options.listen
     sup = Supervisor(run_dir)
     router_args = ["router", "--listen", ep]
     secrets_dir = None
@@ -217,10 +225,11 @@ def launch(
 
     ok = False
     try:
-        sup.start("router", router_args)
-        time.sleep(0.3)
-        if (dead := sup.failed()) is not None:
-            raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}")
+        if options.connect is None:
+            sup.start("router", router_args)
+            time.sleep(0.3)
+            if (dead := sup.failed()) is not None:
+                raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}")
         operator = Credentials.load(secrets_dir / "operator.cred") if secrets_dir else None
         try:
             bus = Bus("launcher", [ep], credentials=operator, tls=options.tls)

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from procs import free_endpoint, relink
+from procs import free_endpoint, relink, start
 
 pytestmark = pytest.mark.e2e  # every test runs the CLI as a subprocess
 
@@ -87,6 +87,7 @@ def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
         (["monitor", "--credentials", "/nonexistent/m.cred"], "/nonexistent/m.cred: cannot read credentials"),
         (["faults", "run", "/nonexistent/t.yaml"], "/nonexistent/t.yaml"),
         (["run", "--zenoh-config", "/nonexistent/z.json5"], "ZENOH_CONFIG=/nonexistent/z.json5: not a Zenoh"),
+        (["run", "--connect", "tcp/127.0.0.1:9"], "--connect tcp/127.0.0.1:9: a router relink did not start"),
     ],
 )
 def test_bad_input_gets_one_line_and_exit_status_2(args, says):
@@ -194,3 +195,16 @@ def test_a_run_takes_the_sites_zenoh_configuration_and_a_log_level(tmp_path):
     logs = {f.name: f.read_text() for f in (out / "logs").glob("*.log")}
     assert {"world.log", "radio.log", "base.log", "agent-0.log"} <= set(logs)
     assert not [name for name, text in logs.items() if " INFO: " in text]
+
+
+def test_a_run_joins_a_router_already_running_and_leaves_it_running():
+    ep = free_endpoint()
+    router = start("router", "--listen", ep)
+    try:
+        p = relink("run", "--seed", "8", "--strategy", "full", "--connect", ep, "--insecure", "--json")
+        assert p.returncode == 0, p.stderr
+        assert json.loads(p.stdout)["status"] == "success"
+        assert router.poll() is None  # not this run's to stop
+    finally:
+        router.terminate()
+        router.communicate(timeout=30)
