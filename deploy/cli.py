@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from protocol.config import FIELD_BACKENDS, STRATEGIES, RadioConfig, RunConfig, TeamConfig
+from protocol.config import DEFAULT_FIELDS, FIELD_BACKENDS, STRATEGIES, RadioConfig, RunConfig, TeamConfig
 from protocol.transport.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
@@ -43,9 +43,9 @@ def _add_fields_arg(p) -> None:
     p.add_argument(
         "--fields",
         choices=FIELD_BACKENDS,
-        default="skfmm",
+        default=DEFAULT_FIELDS,
         help="the robots' distance-field engine: skfmm (scikit-fmm, the reference) or fast "
-        "(compiled, GIL-free); the trial is made on skfmm either way (default skfmm)",
+        f"(compiled, GIL-free); the trial is made on skfmm either way (default {DEFAULT_FIELDS})",
     )
 
 
@@ -68,7 +68,7 @@ def _config(args) -> RunConfig:
         goal=goal,
         team=team,
         cycle_fix=not getattr(args, "no_cycle_fix", False),
-        fields=getattr(args, "fields", "skfmm"),
+        fields=getattr(args, "fields", DEFAULT_FIELDS),
         radio=RadioConfig(
             loss=getattr(args, "loss", 0.0),
             latency=getattr(args, "latency", 0),

@@ -21,7 +21,7 @@ from agent.fields import Backend, FieldCache
 from deploy.trials import generate, solvable
 from protocol.codec import decode, encode
 from protocol.comms import BASE
-from protocol.config import RunConfig
+from protocol.config import REFERENCE_FIELDS, RunConfig
 from protocol.lockstep import RadioSide, WorldSide, frames_of
 from protocol.messages import Command, Message
 from protocol.results import TrialResult
@@ -50,7 +50,9 @@ def trial_world(config: RunConfig) -> WorldMap:
     return load_map(config.map, base=tuple(config.base), goal=tuple(config.goal))
 
 
-def team_fields(n_agents: int, cache: FieldCache | None = None, backend: Backend = "skfmm") -> FieldCache:
+def team_fields(
+    n_agents: int, cache: FieldCache | None = None, backend: Backend = REFERENCE_FIELDS
+) -> FieldCache:
     """One field cache for the team: the agents of a group plan on one belief, so they would
     compute the same fields (results are the same: a field is a function of map and source).
     A cache given is grown to the team's size and used; it must march on `backend`."""
@@ -81,12 +83,12 @@ def run_trial(
     `fields`: field caches by backend to plan with (and to keep, filled in), such as those a
     benchmark worker keeps from trial to trial; the results are the same without (a field is
     a function of map, source and backend), only the time differs. The trial is made and
-    judged on `skfmm`, the robots plan on `config.fields`: one trial, whichever engine."""
+    judged on REFERENCE_FIELDS, the robots plan on `config.fields`: one trial, whichever engine."""
     start = time.perf_counter()
     caches = {} if fields is None else fields
-    for backend in dict.fromkeys(("skfmm", config.fields)):
+    for backend in dict.fromkeys((REFERENCE_FIELDS, config.fields)):
         caches[backend] = team_fields(config.team.n_agents, caches.get(backend), backend)
-    truth_fields, fields = caches["skfmm"], caches[config.fields]
+    truth_fields, fields = caches[REFERENCE_FIELDS], caches[config.fields]
     if scenario is None:
         scenario = generate(trial_world(config), config, cache=truth_fields)
     ideal = config.strategy == "full"

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.config import FieldBackend, RunConfig
+from protocol.config import DEFAULT_FIELDS, FIELD_BACKENDS, FieldBackend, RunConfig
 from protocol.results import TrialResult
 
 PERF_SEED = 8  # a trial where the team splits and Pred re-forms the chain (README's first run)
@@ -169,7 +169,10 @@ def split_team(mission, n_groups: int, rng: np.random.Generator, spread: float =
 
 
 def pred_steps(
-    groups: tuple[int, ...] = (2, 3, 5), repeats: int = 5, seed: int = 0, fields: FieldBackend = "skfmm"
+    groups: tuple[int, ...] = (2, 3, 5),
+    repeats: int = 5,
+    seed: int = 0,
+    fields: FieldBackend = DEFAULT_FIELDS,
 ) -> dict:
     """One Pred planning step (Alg. 2 and 3: every other group's predicted information and
     plan, then my group's plan) of an agent that sees `groups` groups: cold (no field cached,
@@ -207,7 +210,7 @@ def inprocess(
     seeds: tuple[int, ...] = (PERF_SEED,),
     time_limit: float = 600.0,
     step_seeds: tuple[int, ...] = STEP_SEEDS,
-    fields: FieldBackend = "skfmm",
+    fields: FieldBackend = DEFAULT_FIELDS,
 ) -> dict:
     """Pred's planning step by groups, lidar and belief per tick (in the trials of `seeds` and
     `step_seeds`); ticks per second and radio payload (of `seeds`).
@@ -409,7 +412,7 @@ def machine() -> dict:
 
 def perf(repeats: int = 30, seeds: tuple[int, ...] = (PERF_SEED,), time_limit: float = 600.0,
          distributed_run: bool = True, progress: Callable[[str], None] | None = None,
-         fields: FieldBackend = "skfmm") -> dict:  # fmt: skip
+         fields: FieldBackend = DEFAULT_FIELDS) -> dict:  # fmt: skip
     """Every figure; the kernels on both field backends, the rest with the robots on `fields`."""
     say = progress or (lambda _msg: None)
     out = {"machine": machine(), "fields": fields}
@@ -446,12 +449,12 @@ def table_text(p: dict) -> str:
 
     rows = [
         ("machine", f"{m['machine']}, {m['cpus']} CPUs, Python {m['python']}"),
-        ("the robots' field backend (trials, Pred steps)", p.get("fields", "skfmm")),
+        ("the robots' field backend (trials, Pred steps)", p.get("fields", DEFAULT_FIELDS)),
         (f"distance field, {sc['cells'][0]} x {sc['cells'][1]} cells (ms)", _ms(k["distance_field"])),
         (f"Alg. 1 plan, {sc['agents']} agents, {sc['goals']} goals, cold (ms)", cold(k["alg1_cold"])),
         ("Alg. 1 plan, warm: same map, agents moved (ms)", _ms(k["alg1_warm"])),
     ]
-    for b in [b for b in ("skfmm", "fast") if b in k["distance_field"]]:
+    for b in [b for b in FIELD_BACKENDS if b in k["distance_field"]]:
         rows += [
             (f"  backend {b}: distance field / Alg. 1 cold / warm (ms, median)",
              " / ".join(f"{k[n][b]['median_ms']:.2f}" for n in ("distance_field", "alg1_cold", "alg1_warm"))),

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from protocol.config import FieldBackend, RunConfig, TeamConfig
+from protocol.config import DEFAULT_FIELDS, FieldBackend, RunConfig, TeamConfig
 
 TEAMS: tuple[int, ...] = (7, 15, 30, 50)
 MAPS: tuple[str, ...] = ("office", "office-2x2", "office-4x4")
@@ -68,7 +68,12 @@ def window_s(cells: int, agents: int) -> float:
 
 
 def config_for(
-    map_name: str, agents: int, c_range: float, seed: int, time_limit: float, fields: FieldBackend = "skfmm"
+    map_name: str,
+    agents: int,
+    c_range: float,
+    seed: int,
+    time_limit: float,
+    fields: FieldBackend = DEFAULT_FIELDS,
 ) -> RunConfig:
     from deploy.inproc import trial_world_defaults
 
@@ -147,7 +152,7 @@ def bench_scale(
     time_limit: float | None = None,
     distributed: bool = True,
     distributed_cells: int = 400 * 400,
-    fields: FieldBackend = "skfmm",
+    fields: FieldBackend = DEFAULT_FIELDS,
     say: Callable[[str], None] = lambda _msg: None,
 ) -> list[dict]:
     from world_sim.maps import load_map

@@ -11,6 +11,8 @@ STRATEGIES: tuple[str, ...] = ("full", "search", "pred")
 # the distance-field engine the robots plan with: scikit-fmm (the reference) or the compiled one
 FieldBackend = Literal["skfmm", "fast"]
 FIELD_BACKENDS: tuple[str, ...] = ("skfmm", "fast")
+REFERENCE_FIELDS: FieldBackend = "skfmm"  # what a trial is made and judged on, whatever the robots use
+DEFAULT_FIELDS: FieldBackend = REFERENCE_FIELDS  # the robots' engine unless a run says otherwise
 
 
 class _Strict(BaseModel):
@@ -64,7 +66,7 @@ class RunConfig(_Strict):
     trial: TrialConfig = TrialConfig()
     radio: RadioConfig = RadioConfig()
     cycle_fix: bool = True  # Pred: break mutual interceptions (paper, end of Sect. 5)
-    fields: FieldBackend = "skfmm"  # the robots' field engine; the trial itself is made on skfmm
+    fields: FieldBackend = DEFAULT_FIELDS  # the robots' field engine; the trial is made on the reference
 
     @property
     def max_ticks(self) -> int:
