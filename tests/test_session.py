@@ -34,6 +34,15 @@ def test_without_a_site_configuration_zenohs_defaults_are_the_base(monkeypatch):
     conf = session_config("router", listen=["tcp/127.0.0.1:7447"])
     assert conf.get_json("transport/link/tx/lease") == "10000"  # Zenoh's default
     assert conf.get_json("mode") == '"router"'
+    assert conf.get_json("transport/shared_memory/enabled") == "false"  # relink's default
+
+
+@pytest.mark.parametrize("site, shm", [("{}", "false"), ("{ transport: { shared_memory: { enabled: true } } }", "true")])
+def test_shared_memory_is_off_unless_the_site_configuration_names_it(tmp_path, monkeypatch, site, shm):
+    path = tmp_path / "site.json5"
+    path.write_text(site)
+    monkeypatch.setenv("ZENOH_CONFIG", str(path))
+    assert session_config("client").get_json("transport/shared_memory/enabled") == shm
 
 
 @pytest.mark.parametrize("text", [None, "{ transport: { link: ", "{ no_such_key: 1 }"])

@@ -12,6 +12,7 @@ import os
 import socket
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import zenoh
 
@@ -64,15 +65,28 @@ ZENOH_CONFIG_ENV = "ZENOH_CONFIG"  # Zenoh's own variable: a site's configuratio
 def site_config() -> zenoh.Config:
     """The site's Zenoh configuration (the file `ZENOH_CONFIG` names: lease, shared memory,
     TLS it has, ...), or Zenoh's defaults. `session_config` sets over it what relink must keep:
-    the mode, the endpoints, no scouting, authentication and access control."""
+    the mode, the endpoints, no scouting, authentication and access control.
+
+    Shared memory is off unless the site's file names it: relink's samples are a few kB, and
+    Zenoh's shared memory maps a 16 MB pool of every process on the host into each of its
+    peers (half of an agent's resident memory, for nothing the bus needs)."""
     path = os.environ.get(ZENOH_CONFIG_ENV)
+    text = ""
     if not path:
-        return zenoh.Config()
-    try:
-        return zenoh.Config.from_file(path)
-    except (zenoh.ZError, OSError) as exc:
-        why = str(exc).split(" at /")[0].strip().splitlines()[0] if str(exc) else type(exc).__name__
-        raise SessionError(f"{ZENOH_CONFIG_ENV}={path}: not a Zenoh configuration ({why})") from None
+        conf = zenoh.Config()
+    else:
+        try:
+            conf = zenoh.Config.from_file(path)
+            text = Path(path).read_text(errors="replace")
+        except (zenoh.ZError, OSError) as exc:
+            why = str(exc).split(" at /")[0].strip().splitlines()[0] if str(exc) else type(exc).__name__
+            raise SessionError(f"{ZENOH_CONFIG_ENV}={path}: not a Zenoh configuration ({why})") from None
+    if "shared_memory" not in text:
+        conf.insert_json5(SHARED_MEMORY, "false")
+    return conf
+
+
+SHARED_MEMORY = "transport/shared_memory/enabled"
 
 
 def session_config(
