@@ -37,7 +37,10 @@ def test_without_a_site_configuration_zenohs_defaults_are_the_base(monkeypatch):
     assert conf.get_json("transport/shared_memory/enabled") == "false"  # relink's default
 
 
-@pytest.mark.parametrize("site, shm", [("{}", "false"), ("{ transport: { shared_memory: { enabled: true } } }", "true")])
+SHM_ON = "{ transport: { shared_memory: { enabled: true } } }"
+
+
+@pytest.mark.parametrize("site, shm", [("{}", "false"), (SHM_ON, "true")])
 def test_shared_memory_is_off_unless_the_site_configuration_names_it(tmp_path, monkeypatch, site, shm):
     path = tmp_path / "site.json5"
     path.write_text(site)
