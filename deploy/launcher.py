@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from deploy.child_env import child_env
 from deploy.faults import due
 from deploy.inproc import Trace, trial_world
 from deploy.trials import generate, solvable
@@ -99,7 +100,7 @@ class Supervisor:
                 stdout=fh,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
-                env={**os.environ, "PYTHONUNBUFFERED": "1", SUPERVISED_ENV: str(os.getpid())},
+                env={**child_env(), "PYTHONUNBUFFERED": "1", SUPERVISED_ENV: str(os.getpid())},
             )
         child = Child(name, proc, log, tuple(args), restarts)
         self.children.append(child)
@@ -225,15 +226,34 @@ def launch(
 
     ok = False
     try:
+        # every process starts at once: the nodes' sessions retry until the router listens
         if options.connect is None:
             sup.start("router", router_args)
-            time.sleep(0.3)
-            if (dead := sup.failed()) is not None:
-                raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}")
+        world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
+        startup_s = options.startup_s
+        if startup_s is None:
+            startup_s = startup_allowance(len(scenario.agents))
+        world_args += ["--deadline", str(options.deadline_s), "--startup", str(startup_s)]
+        world_args += ["--hang", str(options.hang_s)]
+        if options.realtime:
+            world_args += ["--realtime", str(options.realtime)]
+        sup.start("world", [*world_args, *common("world")])
+        air = config.radio
+        radio_args = ["radio", "--seed", str(config.seed), "--loss", str(air.loss)]
+        radio_args += ["--latency", str(air.latency)]
+        if air.bandwidth:
+            radio_args += ["--bandwidth", str(air.bandwidth)]
+        sup.start("radio", [*radio_args, *common("radio")])
+        sup.start("base", ["base", *common(agent_user(BASE))])
+        for i in range(len(scenario.agents)):
+            sup.start(f"agent-{i}", ["agent", "--id", str(i), *common(agent_user(i))])
         operator = Credentials.load(secrets_dir / "operator.cred") if secrets_dir else None
         try:
             bus = Bus("launcher", [ep], credentials=operator, tls=options.tls)
         except SessionError as exc:
+            dead = sup.failed()
+            if dead is not None and dead.name == "router":
+                raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}") from None
             raise LaunchError(str(exc)) from None
         with bus:
             if options.record is not None:
@@ -241,24 +261,6 @@ def launch(
             else:
                 for key in (keys.end(), keys.state(), keys.ctl("fault")):
                     bus.subscribe(key, "any")
-            world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
-            startup_s = options.startup_s
-            if startup_s is None:
-                startup_s = startup_allowance(len(scenario.agents))
-            world_args += ["--deadline", str(options.deadline_s), "--startup", str(startup_s)]
-            world_args += ["--hang", str(options.hang_s)]
-            if options.realtime:
-                world_args += ["--realtime", str(options.realtime)]
-            sup.start("world", [*world_args, *common("world")])
-            air = config.radio
-            radio_args = ["radio", "--seed", str(config.seed), "--loss", str(air.loss)]
-            radio_args += ["--latency", str(air.latency)]
-            if air.bandwidth:
-                radio_args += ["--bandwidth", str(air.bandwidth)]
-            sup.start("radio", [*radio_args, *common("radio")])
-            sup.start("base", ["base", *common(agent_user(BASE))])
-            for i in range(len(scenario.agents)):
-                sup.start(f"agent-{i}", ["agent", "--id", str(i), *common(agent_user(i))])
             judged = solvable(scenario, config)
             result = _supervise(bus, keys, sup, options, progress, trace)
         ok = True

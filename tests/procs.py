@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from deploy.child_env import child_env
 from protocol.transport.session import free_loopback_endpoint as free_endpoint  # noqa: F401
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -15,7 +16,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def relink(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
     """`relink ARGS` run to its end from the repository's root, its output captured as text."""
     return subprocess.run(
-        [sys.executable, "-m", "deploy.cli", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+        [sys.executable, "-m", "deploy.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env=child_env(),
     )
 
 
@@ -28,6 +34,7 @@ def start(*args: str, new_session: bool = False) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         cwd=ROOT,
+        env=child_env(),
         start_new_session=new_session,
     )
 
