@@ -1,5 +1,8 @@
 """Alg. 1, the chain planner: chain path, relay goals, Hungarian assignment, agent paths.
 
+Where Alg. 1 places no chain, the fewest-robot chain of agent.existence is the plan: a team
+that can form a chain is never told it cannot.
+
 Fields are computed from the goals, not from the agents: the mission goal's field gives
 the chain path (descending from the base) and, like every relay goal's field, the cost
 of every agent to that goal. So a plan costs one FMM per goal, and a replan after the
@@ -15,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agent.assignment import assign
+from agent.existence import min_chain
 from agent.fields import FieldCache, regions, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
 from protocol.geometry import distance, line_of_sight, polyline_length
@@ -198,6 +202,12 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache) -> C
         out = relay_goals(g, list(path), c_range, limit=n_agents)
         if out.reason == NOT_ENOUGH_AGENTS and vias:
             out = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache) or out
+        if not out.ok:
+            # Alg. 1 is a planner, not an existence test: where it finds no chain, the search
+            # for the fewest robots may (a way round through rooms, off the shortest path)
+            relays = min_chain(g, base, goal, c_range, n_agents, cache)
+            if relays is not None:
+                out = ChainGoals((tuple(base), *relays), relays)
     if len(cache.extra) > 64:
         cache.extra.clear()
     cache.extra[key] = out

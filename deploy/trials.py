@@ -2,7 +2,9 @@
 
 Both need the planner and the world, which is why they live in `deploy`: the team is
 staged along its initial chain plan (computed on the prior map), and a trial is solvable
-when Alg. 1 finds a chain on the true map for the team where it stands.
+when the planner finds a chain on the true map for the team where it stands (Alg. 1's, or
+where it finds none the fewest-robot chain of agent.existence, complete at the grid's
+resolution).
 """
 
 from __future__ import annotations
@@ -126,7 +128,8 @@ def door_centres(world: WorldMap) -> tuple[tuple[float, float], ...]:
 
 
 def truth_plan(scenario: Scenario, config: RunConfig, cache: FieldCache | None = None) -> ChainPlan:
-    """Alg. 1 on the final true map for the team where it starts."""
+    """The planner (Alg. 1, or the fewest-robot chain) on the final true map for the team
+    where it starts."""
     agents = dict(enumerate(scenario.agents))
     w = scenario.world
     return plan_chain(

@@ -160,9 +160,9 @@ def test_run_one_turns_exceptions_into_values(monkeypatch):
         raise RuntimeError("lost\nsecond line")
 
     monkeypatch.setattr(deploy.inproc, "run_trial", broken)
-    kind, r, why = run_one(RunConfig(seed=0, strategy="full"))
+    kind, r, why = run_one(RunConfig(seed=95, strategy="full"))
     assert kind == "error" and why == "RuntimeError: lost"
-    assert r["status"] == "error" and r["solvable"] is False  # seed 0 has no chain on the true map
+    assert r["status"] == "error" and r["solvable"] is False  # seed 95 has no chain on the true map
 
 
 @pytest.mark.e2e

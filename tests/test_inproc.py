@@ -13,7 +13,7 @@ from protocol.config import RunConfig
 from protocol.geometry import distance, line_of_sight
 from protocol.grid import OccupancyGrid
 
-SOLVABLE_SEED = 8  # office trials: seed 8 has a chain on the true map, seed 0 has none
+SOLVABLE_SEED = 8  # office trials: seed 8 has a chain on the true map, seed 95 has none
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +87,7 @@ def test_full_succeeds_on_a_solvable_trial_within_its_bound_and_the_chain_holds_
 
 
 def test_full_concludes_infeasible_at_once_on_an_unsolvable_trial(office):
-    cfg = RunConfig(seed=0, strategy="full")
+    cfg = RunConfig(seed=95, strategy="full")  # a chain needs 8 robots
     result = run_trial(cfg)
     assert result.solvable is False and result.status == "infeasible"
     assert result.mission_time_s is None and result.chain == []
