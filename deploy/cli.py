@@ -425,6 +425,20 @@ def cmd_monitor(args) -> int:
     )
 
 
+def cmd_maps(args) -> int:
+    from world_sim.maps import BUILTIN_MAPS, SUITE, description, load_map
+
+    for name in args.maps or BUILTIN_MAPS:
+        w = load_map(name)
+        grid, shut = w.prior, sum(not d.open for d in w.doors)
+        tag = " (suite)" if name in SUITE else ""
+        print(f"{w.name}{tag}: {description(name) or name}")
+        size = f"{grid.width:g} m x {grid.height:g} m at {grid.resolution:g} m"
+        doors = f"{len(w.doors)} doors ({len(w.doors) - shut} open, {shut} closed)"
+        print(f"  {size}, base {w.base}, goal {w.goal}, {doors}")
+    return 0
+
+
 def cmd_scenario_export(args) -> int:
     from deploy.export import export_npz
 
@@ -616,6 +630,12 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("timeline", metavar="TIMELINE.yaml")
     _add_node_args(f)
     f.set_defaults(func=cmd_faults_run)
+
+    p = sub.add_parser("maps", help="the built-in maps (the suite a study runs on), or what a map file holds")
+    p.add_argument(
+        "maps", nargs="*", metavar="MAP", help="built-in names or map files (default: every built-in)"
+    )
+    p.set_defaults(func=cmd_maps)
 
     p = sub.add_parser("scenario", help="scenario files")
     ssub = p.add_subparsers(dest="scenario_command", required=True)

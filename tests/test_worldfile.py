@@ -291,7 +291,7 @@ def test_office_round_trips(office):
 
 
 def test_load_map_unknown_name_lists_builtins():
-    with pytest.raises(WorldFileError, match=r"unknown map 'offce'.*\(office, office-2x2, office-4x4\)"):
+    with pytest.raises(WorldFileError, match=r"unknown map 'offce'.*\(office, wing, .*, office-4x4\)"):
         load_map("offce")
     with pytest.raises(WorldFileError, match="no such map file"):
         load_map("nowhere/floor.yaml")

@@ -20,7 +20,8 @@ from world_sim.worldmap import WorldMap
 
 # k x k offices side by side (a building's wings): the maps of a scaling study
 TILED: dict[str, int] = {"office-2x2": 2, "office-4x4": 4}
-BUILTIN_MAPS: tuple[str, ...] = ("office", *TILED)
+SUITE: tuple[str, ...] = ("office", "wing", "warehouse", "tunnels", "rooms")  # topologies a team of 7 covers
+BUILTIN_MAPS: tuple[str, ...] = (*SUITE, *TILED)
 TILE = 100.0  # m: the office's side
 # openings (x, y, w, h) through the double wall between two offices side by side, where a
 # corridor meets it: the south and north corridors across, the west and east ones up
@@ -78,6 +79,22 @@ def tiled_office_text(k: int) -> str:
 def _builtin(name: str) -> WorldMap:
     # WorldMap is immutable (read-only arrays), so every caller can share one parsed copy.
     return parse_world(builtin_text(name), source=f"world_sim/maps/{name}.yaml")
+
+
+def description(name_or_path: str | os.PathLike) -> str:
+    """What a map is: the first paragraph of its file's header comment, on one line ("" for
+    a file without one)."""
+    text = os.fspath(name_or_path)
+    lines = []
+    for line in (builtin_text(text) if text in BUILTIN_MAPS else read_text(Path(text))).splitlines():
+        text = line.removeprefix("#").strip()
+        if not line.startswith("#") or not text:
+            break
+        lines.append(text)
+    first = " ".join(lines)
+    for tag in ("relink built-in map:", "relink generated map:"):
+        first = first.removeprefix(tag).strip()
+    return first
 
 
 def _is_map_server(path: Path) -> bool:
