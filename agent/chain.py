@@ -188,10 +188,11 @@ def _farthest_visible(grid, pos, arc, cur, cur_s, c_range):
     return _at(pos, ok), float(arc[ok])
 
 
-def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache) -> ChainGoals:
+def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache, fewest=True) -> ChainGoals:
     """Chain path and relay goals: they depend on the map, not on where the agents are, so
-    they are computed once per map and kept beside its fields."""
-    key = ("chain", g.digest, tuple(base), tuple(goal), c_range, n_agents, tuple(vias))
+    they are computed once per map and kept beside its fields. `fewest`: where Alg. 1 and the
+    vias place none, the chain of the fewest robots (agent.existence) is the plan."""
+    key = ("chain", g.digest, tuple(base), tuple(goal), c_range, n_agents, tuple(vias), fewest)
     hit = cache.extra.get(key)
     if hit is not None:
         return hit
@@ -202,7 +203,7 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache) -> C
         out = relay_goals(g, list(path), c_range, limit=n_agents)
         if out.reason == NOT_ENOUGH_AGENTS and vias:
             out = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache) or out
-        if not out.ok:
+        if not out.ok and fewest:
             # Alg. 1 is a planner, not an existence test: where it finds no chain, the search
             # for the fewest robots may (a way round through rooms, off the shortest path)
             relays = min_chain(g, base, goal, c_range, n_agents, cache)
@@ -214,11 +215,13 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache) -> C
     return out
 
 
-def chain_goals(grid, base, goal, c_range, n_agents, vias=(), cache: FieldCache | None = None) -> ChainGoals:
+def chain_goals(
+    grid, base, goal, c_range, n_agents, vias=(), cache: FieldCache | None = None, fewest: bool = True
+) -> ChainGoals:
     """Alg. 1's chain path and relay goals for a team of n_agents (or the reason there are
     none): what the map and the range alone decide."""
     cache = cache or FieldCache()
-    return _chain_goals(grid, base, goal, c_range, n_agents, vias, cache.field(grid, goal), cache)
+    return _chain_goals(grid, base, goal, c_range, n_agents, vias, cache.field(grid, goal), cache, fewest)
 
 
 def _chain_via(grid, base, goal, c_range, n_agents, vias, goal_field, cache) -> ChainGoals | None:
@@ -249,6 +252,7 @@ def plan_chain(
     vias: Sequence[Point] = (),
     prefer: Mapping[int, Point] | None = None,
     pinned: Mapping[int, Point] | None = None,
+    fewest: bool = True,
 ) -> ChainPlan:
     """Alg. 1 for the agents given (their current positions) on the map given.
 
@@ -265,13 +269,13 @@ def plan_chain(
     cache = cache or FieldCache()
     g = grid
     goal_field = cache.field(g, goal)
-    found = _chain_goals(g, base, goal, c_range, len(agents), vias, goal_field, cache)
+    found = _chain_goals(g, base, goal, c_range, len(agents), vias, goal_field, cache, fewest)
     if found.ok and vias:
         # agents that cannot reach the goal (shut in) count for no relay: a chain path that
         # needs more relays than the others are is looked for through the vias, as above
         able = int(np.isfinite(values_at([goal_field], g, list(agents.values()))).sum())
         if len(found.goals) > able:
-            found = _chain_goals(g, base, goal, c_range, able, vias, goal_field, cache)
+            found = _chain_goals(g, base, goal, c_range, able, vias, goal_field, cache, fewest)
     chain, goals = found.path, found.goals
     if not found.ok:
         return ChainPlan(False, found.reason, chain_path=chain)

@@ -20,7 +20,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Future
 from pathlib import Path
 
@@ -588,6 +588,11 @@ def bench_paper(
     strategies: str = ",".join(STRATEGIES),
 ) -> dict:
     """The whole `relink bench paper`: check, run, write results.csv, summary.json and both figures."""
+    return _study(base, trials, seed, out, jobs, strategies)[1]
+
+
+def _study(base: RunConfig, trials: int, seed: int, out: Path, jobs: int | None, strategies: str):
+    """One map's study into `out`: its rows and its summary."""
     names = parse_strategies(strategies)
     check_options(trials, seed, jobs, out)
     jobs = jobs or os.cpu_count() or 1
@@ -612,4 +617,63 @@ def bench_paper(
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot_fig4(summary, out / "fig4_solvable.png")
     plot_fig5(summary, out / "fig5_unsolvable.png")
-    return summary
+    return rows, summary
+
+
+SUITE_SEEDS = 1_000_000  # a map's seeds are kept apart from the next map's in the suite's pooled rows
+
+
+def bench_maps(
+    configs: Mapping[str, RunConfig],
+    trials: int,
+    seed: int,
+    out: Path,
+    jobs: int | None = None,
+    strategies: str = ",".join(STRATEGIES),
+    note: Callable[[str], None] = lambda _: None,
+) -> dict:
+    """`relink bench maps`: the paper's study on every map (its config in `configs`), each into
+    out/MAP/ as `bench paper` writes it, and the suite's: every map's trials pooled (a ratio to
+    Full over all of them), in out/summary.json."""
+    per_map, pooled = {}, []
+    for k, (name, config) in enumerate(configs.items()):
+        note(f"map {name} ({k + 1} of {len(configs)})")
+        rows, per_map[name] = _study(config, trials, seed, out / Path(name).stem, jobs, strategies)
+        pooled += [{**r, "seed": k * SUITE_SEEDS + r["seed"]} for r in rows]
+    first = next(iter(per_map.values()))
+    suite = {
+        "maps": list(configs),
+        "per_map": per_map,
+        "suite": summarize(pooled, first["strategies"], first["dt"]),
+    }
+    (out / "summary.json").write_text(json.dumps(suite, indent=2) + "\n")
+    return suite
+
+
+def maps_table_text(suite: dict) -> str:
+    """One line per map and one for the suite: what the bars are read from."""
+    names = suite["suite"]["strategies"]
+    others = [s for s in names if s != "full"]
+    head = f"  {'map':<11}{'solvable':>9}" + "".join(f"{s + ' ok':>11}" for s in names)
+    head += "".join(f"{s + ' t/f':>11}{s + ' d/f':>11}" for s in others)
+    head += "".join(f"{s + ' inf':>11}" for s in names)
+    lines = [head]
+    for name, summary in [*suite["per_map"].items(), ("suite", suite["suite"])]:
+        n, sol, uns = (
+            summary["scenarios"],
+            summary["solvable"]["strategies"],
+            summary["unsolvable"]["strategies"],
+        )
+        line = f"  {name:<11}{str(n['solvable']) + '/' + str(n['total']):>9}"
+        line += "".join(f"{_count(sol, s, 'success'):>11}" for s in names)
+        for s in others:
+            r = sol.get(s, {}).get("ratio_to_full", {})
+            line += f"{_f(r.get('mission_time')):>11}{_f(r.get('distance')):>11}"
+        line += "".join(f"{_count(uns, s, 'infeasible'):>11}" for s in names)
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def _count(section: dict, strategy: str, status: str) -> str:
+    e = section.get(strategy)
+    return "-" if e is None else f"{e['status'][status]}/{e['n']}"

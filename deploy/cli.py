@@ -480,6 +480,31 @@ def cmd_bench_paper(args) -> int:
     return 0
 
 
+def cmd_bench_maps(args) -> int:
+    from deploy.bench import BenchInputError, bench_maps, maps_table_text, table_text
+    from world_sim.maps import SUITE
+
+    maps = args.maps or list(SUITE)
+    if (args.base or args.goal) and len(maps) > 1:
+        raise UserError("--base and --goal are one map's points: give one map with --maps, or none")
+    configs = {m: _config(argparse.Namespace(**{**vars(args), "map": m})) for m in maps}
+    try:
+        suite = bench_maps(
+            configs, args.trials, args.seed, Path(args.out), jobs=args.jobs, strategies=args.strategies,
+            note=lambda msg: print(f"relink bench maps: {msg}", file=sys.stderr, flush=True),
+        )  # fmt: skip
+    except BenchInputError as exc:
+        raise UserError(str(exc)) from None
+    for name, summary in suite["per_map"].items():
+        print(f"== {name}\n{table_text(summary)}\n")
+    print(f"== across maps (the suite: every map's trials pooled)\n{maps_table_text(suite)}")
+    print(
+        f"wrote {args.out}/MAP/ (as bench paper) for {', '.join(maps)}; {args.out}/summary.json",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def cmd_bench_perf(args) -> int:
     import json
 
@@ -671,6 +696,21 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, metavar="DIR", help="results.csv, summary.json and figures go here"
     )
     b.set_defaults(func=cmd_bench_paper)
+    b = bsub.add_parser(
+        "maps", help="the paper's study on every map of the suite: a table per map and across maps"
+    )
+    _add_trial_args(b)
+    _add_fields_arg(b)
+    b.add_argument(
+        "--maps", nargs="+", metavar="MAP", help="maps (built-in names or files; default: the suite)"
+    )
+    b.add_argument("--trials", type=int, default=50, help="seeds per map, from --seed on (default 50)")
+    b.add_argument(
+        "--strategies", default=",".join(STRATEGIES), help="comma-separated (default full,search,pred)"
+    )
+    b.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
+    b.add_argument("--out", required=True, metavar="DIR", help="a directory per map and summary.json go here")
+    b.set_defaults(func=cmd_bench_maps)
     b = bsub.add_parser("perf", help="what it costs here: planning, lidar, ticks/s, radio, bytes, memory")
     b.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     b.add_argument("--repeats", type=int, default=30, help="timings per kernel (default 30)")

@@ -238,3 +238,33 @@ def test_bad_input_gets_one_line_and_exit_status_2(tmp_path, args, says):
     err = p.stderr.strip().splitlines()
     assert len(err) == 1 and says in err[0] and err[0].startswith("relink: error:"), p.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_suite_pools_every_maps_trials_and_keeps_their_seeds_apart(monkeypatch, tmp_path):
+    import deploy.bench
+
+    per_map = {
+        "wing": [row(0, "full", t=10.0, dist=100.0), row(0, "pred", t=20.0, dist=150.0)],
+        "rooms": [row(0, "full", t=30.0, dist=300.0), row(0, "pred", t=30.0, dist=300.0),
+                  row(1, "full", status="infeasible", solvable=False),
+                  row(1, "pred", status="infeasible", solvable=False)],
+    }  # fmt: skip
+
+    def fake_bench(config, seeds, names, jobs, progress=None, note=None):
+        return per_map[config.map], []
+
+    monkeypatch.setattr(deploy.bench, "run_bench", fake_bench)
+    configs = {m: RunConfig(map=m, strategy="full") for m in per_map}
+    suite = deploy.bench.bench_maps(configs, 2, 0, tmp_path, jobs=1, strategies="full,pred")
+    pred = suite["suite"]["solvable"]["strategies"]["pred"]
+    # pooled: (20 + 30) / (10 + 30), not the mean of the maps' ratios (2.0 and 1.0)
+    assert pred["ratio_to_full"]["mission_time"] == pytest.approx(50.0 / 40.0)
+    assert suite["suite"]["scenarios"] == {"total": 3, "solvable": 2, "unsolvable": 1, "unknown": 0}
+    assert suite["per_map"]["wing"]["solvable"]["strategies"]["pred"]["ratio_to_full"]["mission_time"] == 2.0
+    assert (tmp_path / "wing" / "results.csv").exists() and (
+        tmp_path / "rooms" / "fig5_unsolvable.png"
+    ).exists()
+    assert json.loads((tmp_path / "summary.json").read_text())["maps"] == ["wing", "rooms"]
+    table = deploy.bench.maps_table_text(suite).splitlines()
+    assert table[1].split() == ["wing", "1/1", "1/1", "1/1", "2.00", "1.50", "-", "-"]
+    assert table[3].split()[:2] == ["suite", "2/3"] and table[3].split()[-2:] == ["1/1", "1/1"]

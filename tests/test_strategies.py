@@ -440,3 +440,30 @@ def test_a_prepared_brain_marches_the_prior_plans_before_its_first_step_and_step
         assert prepared.step(observations[me], inbox) == cold.step(observations[me], inbox)
         assert prepared.cache.computed == cold.cache.computed  # the same fields, only earlier
         assert prepared.strategy.team.deployment() == cold.strategy.team.deployment()
+
+
+def test_where_alg1_has_no_chain_on_what_is_known_the_group_looks_at_unseen_doors_before_the_long_way_round():
+    """A corridor cut by its fire door; the way round through rooms needs all ten robots.
+    Alg. 1 on the belief finds no chain. With the fire door in the building plan and never
+    looked at, the optimistic belief has it open: the plan is Alg. 1's down the corridor (go
+    and look). With no door to look at, the plan is the chain of the fewest robots, round
+    through the rooms, and no agent concludes there is none."""
+    from agent.brain import Brain
+    from agent.existence import min_chain
+    from agent.fields import FieldCache
+    from tests.scenes import BASE, FIRE_DOOR, GOAL, corridor_cut
+
+    grid = corridor_cut()
+    start = tuple((3.0 + i, 3.0) for i in range(10))
+    team = TeamConfig(n_agents=10, c_range=12.0)
+    for doors in ((FIRE_DOOR,), ()):
+        brain = Brain(0, Mission(grid, BASE, GOAL, start, team, 0.2, "pred", doors=doors))
+        positions = dict(enumerate(start))
+        assert not brain.strategy.chain_plan(positions, fewest=False).ok  # Alg. 1 on the belief
+        plan = brain.strategy.chain_or_optimistic(positions)
+        assert plan.ok
+        if doors:
+            assert len(plan.goals) < 10 and all(y < 5.0 for _, y in plan.goals)  # along the corridor
+        else:
+            assert plan.goals == min_chain(grid, BASE, GOAL, 12.0, 10, FieldCache())
+            assert not brain.strategy.no_chain()

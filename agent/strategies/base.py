@@ -26,14 +26,30 @@ class Strategy:
     def prepare(self) -> None:
         """Make what needs the mission alone, before the first tick (nothing by default)."""
 
-    def chain_plan(self, positions, grid=None, prefer=None, pinned=None) -> ChainPlan:
+    def chain_plan(self, positions, grid=None, prefer=None, pinned=None, fewest=True) -> ChainPlan:
         """Alg. 1 for the mission, on the belief unless another map is given; `prefer`: the
-        goals agents head for now, kept unless others are clearly better."""
+        goals agents head for now, kept unless others are clearly better; `fewest`: the chain
+        of the fewest robots where Alg. 1 places none (agent.chain.plan_chain)."""
         m = self.brain.mission
         grid = self.brain.belief.grid if grid is None else grid
         return plan_chain(
-            grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres, prefer, pinned
-        )
+            grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres, prefer, pinned,
+            fewest,
+        )  # fmt: skip
+
+    def first_chain(self, positions, grids, prefer=None, pinned=None) -> ChainPlan:
+        """Alg. 1 on each map in turn (what is known, then what may be: the optimistic belief),
+        and only where none has a chain by it, the fewest-robot chain on each in turn: Alg. 1's
+        chain follows the shortest path, and one on a map with doors still to look at is worth
+        going to look for before a chain of the fewest robots that takes the long way round."""
+        maps = [g for i, g in enumerate(grids) if all(g is not h for h in grids[:i])]  # each once
+        plan = None
+        for fewest in (False, True):
+            for grid in maps:
+                plan = self.chain_plan(positions, grid, prefer, pinned, fewest)
+                if plan.ok:
+                    return plan
+        return plan
 
     def chain_feasible(self, positions, grid) -> bool:
         """`chain_plan(positions, grid).ok`, cheaper where it can be (see agent.chain)."""

@@ -131,12 +131,12 @@ class GroupStrategy(Strategy):
 
     # -- the conclusion --------------------------------------------------------------------
     def no_chain(self) -> bool:
-        """The conclusion: Alg. 1 finds no chain for the whole team, every agent where it was
-        last known, even on the optimistic belief (unseen cells can only be worse than the
-        optimistic belief shows them, so news is taken to bring no chain back). Not a proof:
-        Alg. 1 is not monotone in the map (a more open map may give a shortest route with
-        more corners); the routes through doors it tries where the team is too few cover the
-        common case of a shortest route with too many corners."""
+        """The conclusion: no chain for the whole team, every agent where it was last known,
+        even on the optimistic belief (unseen cells can only be worse than the optimistic
+        belief shows them, so news is taken to bring no chain back). "No chain" is the
+        planner's: Alg. 1, the routes through doors, then the search for the fewest robots
+        (agent.existence), which is complete at the grid's resolution, so a chain of whole
+        cells on that map is never missed."""
         grid, positions = self.conclusion_inputs()
         key = (grid.digest, tuple(sorted(positions.items())))
         return not self._no_chain.get(key, lambda: self.chain_feasible(positions, grid))
@@ -177,17 +177,13 @@ class GroupStrategy(Strategy):
 
     # -- plans -----------------------------------------------------------------------------
     def chain_or_optimistic(self, positions, pinned=None) -> ChainPlan:
-        """Alg. 1 on the belief; where that finds no chain, on the optimistic belief. The
-        goals of the plan my group follows are kept where they still fit (`prefer`)."""
+        """Alg. 1 on the belief; where that finds no chain, on the optimistic belief; then the
+        fewest-robot chain on each (`first_chain`). The goals of the plan my group follows
+        are kept where they still fit (`prefer`)."""
         f = self.following
         prefer = {a: tuple(g) for a, g in f.goals.items()} if f is not None and f.ok else None
-        plan = self.chain_plan(positions, prefer=prefer, pinned=pinned)
-        if not plan.ok:
-            grid = self.brain.belief.grid
-            optimistic = self.optimistic(grid)
-            if optimistic is not grid:
-                plan = self.chain_plan(positions, optimistic, prefer=prefer, pinned=pinned)
-        return plan
+        grid = self.brain.belief.grid
+        return self.first_chain(positions, (grid, self.optimistic(grid)), prefer, pinned)
 
     def whole_team_plan(self, group: set[int]) -> GroupPlan:
         """The chain of the conclusion test (everyone where last known, optimistic belief),

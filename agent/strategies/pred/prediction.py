@@ -78,10 +78,11 @@ class Prediction:
 
         def make() -> ChainPlan:
             positions = {a: node.position(a) for a in sorted(counted)}
-            plan = self.kept_plan(whole, positions, info) or self.strategy.chain_plan(positions, info)
-            if not plan.ok:  # as my group would: go and look at the doors it has not seen
-                plan = self.strategy.chain_plan(positions, self.strategy.optimistic(info, stamps))
-            return plan
+            # as my group would: where Alg. 1 has no chain, go and look at the doors it has not seen
+            optimistic = self.strategy.optimistic(info, stamps)
+            return self.kept_plan(whole, positions, info) or self.strategy.first_chain(
+                positions, (info, optimistic)
+            )
 
         return self._plans.get(key, make)
 
