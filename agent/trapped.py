@@ -31,6 +31,7 @@ class TrappedRoutine:
         self.seen: np.ndarray | None = None
         self.viewpoint: tuple[float, float] | None = None
         self.follower: PathFollower | None = None
+        self._path_on: str | None = None  # the map the path to the viewpoint was planned on
 
     def enclosed(self, grid: OccupancyGrid) -> bool:
         """True when nothing worth reaching is reachable from here on `grid`."""
@@ -62,6 +63,11 @@ class TrappedRoutine:
         unseen = boundary & ~self.seen
         if unseen.sum() <= max(2, SEEN_ENOUGH * boundary.sum()):
             return b.pose, "trapped"
+        # news on the way (an obstacle seen, a wall bumped into) may wall the path or the
+        # viewpoint off: the path is planned again, and a viewpoint out of reach is left
+        news = self.follower is not None and self._path_on != grid.digest
+        if news and self.viewpoint is not None and not _inside(region, grid, self.viewpoint):
+            self.viewpoint = None
         if self.viewpoint is None or self.follower is None or self.follower.done:
             if self.viewpoint is not None:
                 # whatever this viewpoint could not show, no viewpoint will: stop asking
@@ -70,8 +76,11 @@ class TrappedRoutine:
             self.viewpoint = self._next_viewpoint(grid, unseen)
             if self.viewpoint is None:
                 return b.pose, "trapped"
+            news = True
+        if news:
             path = plan_path(b.cache.reaching(grid, self.viewpoint, [b.pose]), grid, b.pose, self.viewpoint)
             self.follower = PathFollower(path or [b.pose])
+            self._path_on = grid.digest
         wp = self.follower.waypoint(grid, b.pose, b.mission.team.speed * b.mission.dt)
         return wp, "touring"
 

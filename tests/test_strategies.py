@@ -131,6 +131,30 @@ def shut_room_scene() -> Scenario:
     return Scenario(world, (ChangeEvent(0.0, "door-close", "d"),), ((24, 24), (10, 10), (14, 6)), 0)
 
 
+def test_a_touring_robot_whose_way_news_walls_off_plans_its_way_again():
+    """A robot touring the room it is shut in sees a box across the path to its viewpoint:
+    it plans the path again round the box (it does not keep pushing into the box, touring
+    for ever), or picks another viewpoint where the box walls that one off."""
+    from agent.brain import Brain
+    from protocol.geometry import line_of_sight
+
+    scene = shut_room_scene()
+    grid = scene.final_truth
+    mission = Mission(grid, (5, 5), (36, 34), scene.agents, TeamConfig(n_agents=3), 0.2, "pred")
+    brain = Brain(0, mission)
+    tour = brain.strategy.trapped
+    assert tour.step(grid)[1] == "touring"
+    pose, ahead = brain.pose, tour.follower.remaining[0]
+    d = float(np.hypot(ahead[0] - pose[0], ahead[1] - pose[1]))
+    mid = (pose[0] + (ahead[0] - pose[0]) * 1.5 / d, pose[1] + (ahead[1] - pose[1]) * 1.5 / d)
+    boxed_in = grid.with_cells(*grid.rect_cells(mid[0] - 0.5, mid[1] - 0.5, 1.0, 1.0), True)
+    assert not line_of_sight(boxed_in, pose, ahead)  # the way it was going is walled
+    wp, status = tour.step(boxed_in)
+    assert status == "touring" and line_of_sight(boxed_in, pose, wp)
+    way = [pose, *tour.follower.remaining]
+    assert all(line_of_sight(boxed_in, a, b) for a, b in zip(way, way[1:], strict=False))
+
+
 @pytest.mark.parametrize("strategy", ["pred", "search"])
 def test_a_robot_shut_in_a_room_tours_it_and_reports_itself_trapped(strategy):
     trace = Trace()
