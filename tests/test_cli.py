@@ -88,6 +88,9 @@ def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
         (["faults", "run", "/nonexistent/t.yaml"], "/nonexistent/t.yaml"),
         (["run", "--zenoh-config", "/nonexistent/z.json5"], "ZENOH_CONFIG=/nonexistent/z.json5: not a Zenoh"),
         (["run", "--connect", "tcp/127.0.0.1:9"], "--connect tcp/127.0.0.1:9: a router relink did not start"),
+        (["bench", "maps", "--base", "1", "1", "--out", "/tmp/x"], "--base and --goal are one map's points"),
+        (["bench", "maps", "--maps", "wing", "nowhere.yaml", "--out", "/tmp/x"], "nowhere.yaml: no such map"),
+        (["maps", "office", "no-such-map"], "unknown map 'no-such-map'"),
     ],
 )
 def test_bad_input_gets_one_line_and_exit_status_2(args, says):
