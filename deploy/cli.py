@@ -440,11 +440,20 @@ def cmd_maps(args) -> int:
 
 
 def cmd_scenario_export(args) -> int:
-    from deploy.export import export_npz
+    from deploy.export import export_map_server, export_npz
+    from deploy.inproc import trial_world
+    from deploy.trials import generate
 
+    if not args.out and not args.map_server:
+        raise UserError("scenario export: give --out FILE.npz, --map-server DIR or both")
     config = _config(args)
-    export_npz(config, Path(args.out))
-    print(f"wrote {args.out}", file=sys.stderr)
+    scenario = generate(trial_world(config), config)
+    if args.out:
+        export_npz(config, Path(args.out), scenario)
+        print(f"wrote {args.out}", file=sys.stderr)
+    if args.map_server:
+        written = export_map_server(config, Path(args.map_server), scenario)
+        print(f"wrote {', '.join(str(p) for p in written)} (and their .pgm)", file=sys.stderr)
     return 0
 
 
@@ -664,9 +673,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("scenario", help="scenario files")
     ssub = p.add_subparsers(dest="scenario_command", required=True)
-    e = ssub.add_parser("export", help="write a trial's prior and true maps, base, goal and team as .npz")
+    e = ssub.add_parser(
+        "export",
+        help="write a trial's prior and true maps, base, goal and team as .npz, or as map_server maps",
+    )
     _add_trial_args(e)
-    e.add_argument("--out", required=True, metavar="FILE.npz")
+    e.add_argument("--out", metavar="FILE.npz", help="prior and true grids, base, goal, team, ranges")
+    e.add_argument(
+        "--map-server", metavar="DIR", help="prior.yaml and truth.yaml with their PGM (ROS map_server)"
+    )
     e.set_defaults(func=cmd_scenario_export)
 
     p = sub.add_parser("plot", help="draw a trial like the paper's Fig. 3")

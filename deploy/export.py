@@ -1,5 +1,6 @@
 """`relink scenario export`: a trial's maps and team as .npz, so anyone can check a result
-against the true map without relink."""
+against the true map without relink, and its maps as map_server PGM + YAML, so a ROS tool
+can open them."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 from deploy.inproc import trial_world
 from deploy.trials import generate
 from protocol.config import RunConfig
+from world_sim.mapserver import save_grid
 from world_sim.scenario import Scenario
 
 
@@ -30,9 +32,23 @@ def scenario_arrays(scenario: Scenario, config: RunConfig) -> dict[str, np.ndarr
     }
 
 
-def export_npz(config: RunConfig, out: Path) -> Scenario:
-    scenario = generate(trial_world(config), config)
+def export_npz(config: RunConfig, out: Path, scenario: Scenario | None = None) -> Scenario:
+    scenario = scenario or generate(trial_world(config), config)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "wb") as fh:
         np.savez_compressed(fh, **scenario_arrays(scenario, config))
     return scenario
+
+
+def export_map_server(config: RunConfig, out: Path, scenario: Scenario | None = None) -> list[Path]:
+    """DIR/prior.yaml and DIR/truth.yaml, each with its PGM: the map the team knows at the
+    start and the true one (doors changed, obstacles dropped), both with the trial's base
+    and goal."""
+    scenario = scenario or generate(trial_world(config), config)
+    out.mkdir(parents=True, exist_ok=True)
+    w = scenario.world
+    written = []
+    for name, grid in (("prior", w.prior), ("truth", scenario.final_truth)):
+        save_grid(grid, f"{w.name}-{name}", w.base, w.goal, out / f"{name}.yaml")
+        written.append(out / f"{name}.yaml")
+    return written

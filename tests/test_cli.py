@@ -59,6 +59,22 @@ def test_scenario_export_writes_the_documented_arrays(tmp_path):
     assert (z["prior"] != z["truth"]).any()
 
 
+def test_scenario_export_writes_map_server_maps_that_load_back_as_the_trials_maps(tmp_path):
+    from world_sim.maps import load_map
+
+    out = tmp_path / "ms"
+    p = relink(
+        "scenario", "export", "--seed", "3", "--out", str(tmp_path / "s.npz"), "--map-server", str(out)
+    )
+    assert p.returncode == 0, p.stderr
+    z = np.load(tmp_path / "s.npz")
+    for name in ("prior", "truth"):
+        assert (out / f"{name}.pgm").read_bytes()[:2] == b"P5"
+        w = load_map(out / f"{name}.yaml")  # base and goal from its own keys
+        assert (w.prior.occupied == z[name].astype(bool)).all()
+        assert w.base == tuple(z["base"]) and w.goal == tuple(z["goal"])
+
+
 def test_run_out_writes_a_run_directory_that_plot_redraws(tmp_path):
     run = tmp_path / "run"
     p = relink("run", "--inproc", "--strategy", "full", "--seed", "8", "--out", str(run))

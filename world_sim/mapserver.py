@@ -226,8 +226,13 @@ def load_map_server(
 
 def save_map_server(world: WorldMap, path: str | os.PathLike, door_open=None) -> Path:
     """Write `world.grid(door_open)` as map_server YAML + PGM (beside it); doors become plain cells."""
+    return save_grid(world.grid(door_open), world.name, world.base, world.goal, path)
+
+
+def save_grid(grid: OccupancyGrid, name: str, base, goal, path: str | os.PathLike) -> Path:
+    """Write a grid as map_server YAML + PGM (beside it), with relink's `base:` and `goal:` keys
+    (a ROS map_server ignores them); returns the PGM's path."""
     path = Path(path)
-    grid = world.grid(door_open)
     image = np.where(grid.occupied[::-1], 0, 254).astype(np.uint8)  # ROS map_saver's shades
     pgm = path.with_suffix(".pgm")
     write_pgm(pgm, image)
@@ -239,9 +244,9 @@ def save_map_server(world: WorldMap, path: str | os.PathLike, door_open=None) ->
         "occupied_thresh": 0.65,
         "free_thresh": 0.196,
         "mode": "trinary",
-        "name": world.name,
-        "base": list(world.base),
-        "goal": list(world.goal),
+        "name": name,
+        "base": [float(v) for v in base],
+        "goal": [float(v) for v in goal],
     }
     path.write_text(yaml.safe_dump(meta, sort_keys=False, default_flow_style=None))
     return pgm
