@@ -88,8 +88,9 @@ def timed(owner: object, name: str, sink: list, label: Callable | None = None) -
 
 # -- kernels --------------------------------------------------------------------------------
 def planning_scene(config: RunConfig | None = None):
-    """The first office trial with a chain on its true map (a failed plan would time the wrong
-    thing): (grid, agents, base, goal, c_range, seed)."""
+    """The first office trial on whose true map Alg. 1 itself places the chain (a failed plan,
+    or the fewest-robot search that follows one, would time the wrong thing): (grid, agents,
+    base, goal, c_range, seed)."""
     from agent.chain import plan_chain
     from deploy.inproc import trial_world
     from deploy.trials import generate
@@ -101,9 +102,9 @@ def planning_scene(config: RunConfig | None = None):
         scenario = generate(world, cfg)
         grid, w = scenario.final_truth, scenario.world
         agents = dict(enumerate(scenario.agents))
-        if plan_chain(grid, agents, w.base, w.goal, cfg.team.c_range).ok:
+        if plan_chain(grid, agents, w.base, w.goal, cfg.team.c_range, fewest=False).ok:
             return grid, agents, w.base, w.goal, cfg.team.c_range, seed
-    raise RuntimeError("no office trial among seeds 0..99 has a chain on its true map")
+    raise RuntimeError("no office trial among seeds 0..99 has an Alg. 1 chain on its true map")
 
 
 def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
