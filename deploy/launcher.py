@@ -226,41 +226,14 @@ def launch(
 
     ok = False
     try:
-        # every process starts at once: the nodes' sessions retry until the router listens
+        # the launcher's session subscribes before any node starts, so nothing of a run is
+        # missed (a recording holds every sample, a timeline's first faults go with tick 0);
+        # it retries until the router listens, and the nodes' sessions do the same
         if options.connect is None:
             sup.start("router", router_args)
-        world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
-        startup_s = options.startup_s
-        if startup_s is None:
-            startup_s = startup_allowance(len(scenario.agents))
-        world_args += ["--deadline", str(options.deadline_s), "--startup", str(startup_s)]
-        world_args += ["--hang", str(options.hang_s)]
-        if options.realtime:
-            world_args += ["--realtime", str(options.realtime)]
-        sup.start("world", [*world_args, *common("world")])
-        air = config.radio
-        radio_args = ["radio", "--seed", str(config.seed), "--loss", str(air.loss)]
-        radio_args += ["--latency", str(air.latency)]
-        if air.bandwidth:
-            radio_args += ["--bandwidth", str(air.bandwidth)]
-        sup.start("radio", [*radio_args, *common("radio")])
-        sup.start("base", ["base", *common(agent_user(BASE))])
-        for i in range(len(scenario.agents)):
-            sup.start(f"agent-{i}", ["agent", "--id", str(i), *common(agent_user(i))])
-        operator = Credentials.load(secrets_dir / "operator.cred") if secrets_dir else None
-        try:
-            bus = Bus("launcher", [ep], credentials=operator, tls=options.tls)
-        except SessionError as exc:
-            dead = sup.failed()
-            if dead is not None and dead.name == "router":
-                raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}") from None
-            raise LaunchError(str(exc)) from None
-        with bus:
-            if options.record is not None:
-                bus.subscribe(keys.all(), "any")
-            else:
-                for key in (keys.end(), keys.state(), keys.ctl("fault")):
-                    bus.subscribe(key, "any")
+        with _launcher_bus(ep, keys, sup, secrets_dir, options) as bus:
+            _start_world(sup, scenario, options, scenario_file, config_file, common)
+            _start_nodes(sup, scenario, config, common)
             judged = solvable(scenario, config)
             result = _supervise(bus, keys, sup, options, progress, trace)
         ok = True
@@ -269,6 +242,53 @@ def launch(
         if not keep_dir and ok:
             shutil.rmtree(run_dir, ignore_errors=True)
     return result.model_copy(update={"solvable": judged, "wall_s": time.perf_counter() - start})
+
+
+def _start_nodes(sup: Supervisor, scenario, config: RunConfig, common: Callable[[str], list[str]]) -> None:
+    """Radio, base and every agent, each its own process."""
+    air = config.radio
+    radio_args = ["radio", "--seed", str(config.seed), "--loss", str(air.loss)]
+    radio_args += ["--latency", str(air.latency)]
+    if air.bandwidth:
+        radio_args += ["--bandwidth", str(air.bandwidth)]
+    sup.start("radio", [*radio_args, *common("radio")])
+    sup.start("base", ["base", *common(agent_user(BASE))])
+    for i in range(len(scenario.agents)):
+        sup.start(f"agent-{i}", ["agent", "--id", str(i), *common(agent_user(i))])
+
+
+def _start_world(sup: Supervisor, scenario, options: LaunchOptions, scenario_file: Path, config_file: Path,
+                 common: Callable[[str], list[str]]) -> None:  # fmt: skip
+    world_args = ["world", "--scenario", str(scenario_file), "--config", str(config_file)]
+    startup_s = options.startup_s
+    if startup_s is None:
+        startup_s = startup_allowance(len(scenario.agents))
+    world_args += ["--deadline", str(options.deadline_s), "--startup", str(startup_s)]
+    world_args += ["--hang", str(options.hang_s)]
+    if options.realtime:
+        world_args += ["--realtime", str(options.realtime)]
+    sup.start("world", [*world_args, *common("world")])
+
+
+def _launcher_bus(
+    ep: str, keys: Keys, sup: Supervisor, secrets_dir: Path | None, options: LaunchOptions
+) -> Bus:
+    """The launcher's own session (as the operator), subscribed to what it watches: the
+    trial's end, the world's state and the faults, or everything when it records."""
+    operator = Credentials.load(secrets_dir / "operator.cred") if secrets_dir else None
+    try:
+        bus = Bus("launcher", [ep], credentials=operator, tls=options.tls)
+    except SessionError as exc:
+        dead = sup.failed()
+        if dead is not None and dead.name == "router":
+            raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}") from None
+        raise LaunchError(str(exc)) from None
+    if options.record is not None:
+        bus.subscribe(keys.all(), "any")
+    else:
+        for key in (keys.end(), keys.state(), keys.ctl("fault")):
+            bus.subscribe(key, "any")
+    return bus
 
 
 def _supervise(
