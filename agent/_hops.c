@@ -56,6 +56,20 @@ static inline int sees(const Search *s, double ax, double ay, double bx, double 
     return in_range(s, ax, ay, bx, by) && walk(s->occ, s->ny, s->nx, s->x0, s->y0, s->res, ax, ay, bx, by) < 0.0;
 }
 
+/* cell i, not yet reached, where (ax, ay) (the centre of cell `from`, -1: the base) sees it and
+ * a robot there can still be part of a chain: it and at least one per c_range of the straight
+ * line to the goal are within the budget */
+static inline void reach(Search *s, double ax, double ay, int64_t i, int32_t from, int16_t to_level) {
+    if (!s->allowed[i] || s->level[i] >= 0) return;
+    double x = cx(s, i), y = cy(s, i);
+    if (to_level + (int64_t)ceil(hypot(s->gx - x, s->gy - y) / s->range - 1e-9) > s->budget) return;
+    if (!sees(s, ax, ay, x, y)) return;
+    s->level[i] = to_level;
+    s->parent[i] = from;
+    s->next[s->n_next++] = (int32_t)i;
+    s->open[(i / s->nx / BLOCK) * s->nbx + (i % s->nx) / BLOCK] -= 1;
+}
+
 /* every cell not yet reached that (ax, ay), the position of cell `from` (-1: the base), sees */
 static void expand(Search *s, double ax, double ay, int32_t from, int16_t to_level) {
     int64_t h = (int64_t)ceil(s->range / s->res) + 1;
@@ -67,23 +81,11 @@ static void expand(Search *s, double ax, double ay, int32_t from, int16_t to_lev
     if (c1 >= s->nx) c1 = s->nx - 1;
     for (int64_t br = r0 / BLOCK; br <= r1 / BLOCK; br++) {
         for (int64_t bc = c0 / BLOCK; bc <= c1 / BLOCK; bc++) {
-            int32_t *left = &s->open[br * s->nbx + bc];
-            if (*left == 0) continue; /* every cell of the block reached (or a wall) */
+            if (s->open[br * s->nbx + bc] == 0) continue; /* every cell of the block reached (or a wall) */
             int64_t ra = br * BLOCK > r0 ? br * BLOCK : r0, rb = br * BLOCK + BLOCK - 1 < r1 ? br * BLOCK + BLOCK - 1 : r1;
             int64_t ca = bc * BLOCK > c0 ? bc * BLOCK : c0, cb = bc * BLOCK + BLOCK - 1 < c1 ? bc * BLOCK + BLOCK - 1 : c1;
             for (int64_t r = ra; r <= rb; r++) {
-                for (int64_t c = ca; c <= cb; c++) {
-                    int64_t i = r * s->nx + c;
-                    if (!s->allowed[i] || s->level[i] >= 0) continue;
-                    double x = cx(s, i), y = cy(s, i);
-                    /* a robot here and at least one per c_range of the straight line to the goal */
-                    if (to_level + (int64_t)ceil(hypot(s->gx - x, s->gy - y) / s->range - 1e-9) > s->budget) continue;
-                    if (!sees(s, ax, ay, x, y)) continue;
-                    s->level[i] = to_level;
-                    s->parent[i] = from;
-                    s->next[s->n_next++] = (int32_t)i;
-                    *left -= 1;
-                }
+                for (int64_t c = ca; c <= cb; c++) reach(s, ax, ay, r * s->nx + c, from, to_level);
             }
         }
     }
@@ -106,15 +108,7 @@ static void expand_rays(Search *s, double ax, double ay, int32_t from, int16_t t
             double px = ax + ux * u, py = ay + uy * u;
             int64_t col = (int64_t)floor((px - s->x0) / s->res), row = (int64_t)floor((py - s->y0) / s->res);
             if (row < 0 || row >= s->ny || col < 0 || col >= s->nx) break;
-            int64_t i = row * s->nx + col;
-            if (!s->allowed[i] || s->level[i] >= 0) continue;
-            double x = cx(s, i), y = cy(s, i);
-            if (to_level + (int64_t)ceil(hypot(s->gx - x, s->gy - y) / s->range - 1e-9) > s->budget) continue;
-            if (!sees(s, ax, ay, x, y)) continue;
-            s->level[i] = to_level;
-            s->parent[i] = from;
-            s->next[s->n_next++] = (int32_t)i;
-            s->open[(row / BLOCK) * s->nbx + col / BLOCK] -= 1;
+            reach(s, ax, ay, row * s->nx + col, from, to_level);
         }
     }
 }
