@@ -196,19 +196,22 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache, fewe
     hit = cache.extra.get(key)
     if hit is not None:
         return hit
-    path = plan_path(goal_field, g, base, goal) if g.is_free(*base) else None
-    if path is None:
-        out = ChainGoals(reason=NO_PATH)
-    else:
-        out = relay_goals(g, list(path), c_range, limit=n_agents)
-        if out.reason == NOT_ENOUGH_AGENTS and vias:
-            out = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache) or out
-        if not out.ok and fewest:
+    if fewest:
+        out = _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache, fewest=False)
+        if not out.ok and out.reason != NO_PATH:
             # Alg. 1 is a planner, not an existence test: where it finds no chain, the search
             # for the fewest robots may (a way round through rooms, off the shortest path)
             relays = min_chain(g, base, goal, c_range, n_agents, cache)
             if relays is not None:
                 out = ChainGoals((tuple(base), *relays), relays)
+    else:
+        path = plan_path(goal_field, g, base, goal) if g.is_free(*base) else None
+        if path is None:
+            out = ChainGoals(reason=NO_PATH)
+        else:
+            out = relay_goals(g, list(path), c_range, limit=n_agents)
+            if out.reason == NOT_ENOUGH_AGENTS and vias:
+                out = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache) or out
     if len(cache.extra) > 64:
         cache.extra.clear()
     cache.extra[key] = out
