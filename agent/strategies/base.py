@@ -37,18 +37,25 @@ class Strategy:
             fewest,
         )  # fmt: skip
 
-    def first_chain(self, positions, grids, prefer=None, pinned=None) -> ChainPlan:
-        """Alg. 1 on each map in turn (what is known, then what may be: the optimistic belief),
-        and only where none has a chain by it, the fewest-robot chain on each in turn: Alg. 1's
-        chain follows the shortest path, and one on a map with doors still to look at is worth
-        going to look for before a chain of the fewest robots that takes the long way round."""
-        maps = [g for i, g in enumerate(grids) if all(g is not h for h in grids[:i])]  # each once
-        plan = None
-        for fewest in (False, True):
-            for grid in maps:
-                plan = self.chain_plan(positions, grid, prefer, pinned, fewest)
-                if plan.ok:
-                    return plan
+    def first_chain(self, positions, known, maybe, prefer=None, pinned=None) -> ChainPlan:
+        """Alg. 1 on what is known, then on what may be (`maybe()`: the optimistic belief, made
+        only when asked for), and only where neither has a chain by it, the fewest-robot chain
+        on each in turn: Alg. 1's chain follows the shortest path, and one on a map with doors
+        still to look at is worth going to look for before a chain of the fewest robots that
+        takes the long way round."""
+        plan = self.chain_plan(positions, known, prefer, pinned, False)
+        if plan.ok:
+            return plan
+        optimistic = maybe()
+        tries = (
+            [(known, True)]
+            if optimistic is known
+            else [(optimistic, False), (known, True), (optimistic, True)]
+        )
+        for grid, fewest in tries:
+            plan = self.chain_plan(positions, grid, prefer, pinned, fewest)
+            if plan.ok:
+                return plan
         return plan
 
     def chain_feasible(self, positions, grid) -> bool:

@@ -183,7 +183,7 @@ class GroupStrategy(Strategy):
         f = self.following
         prefer = {a: tuple(g) for a, g in f.goals.items()} if f is not None and f.ok else None
         grid = self.brain.belief.grid
-        return self.first_chain(positions, (grid, self.optimistic(grid)), prefer, pinned)
+        return self.first_chain(positions, grid, lambda: self.optimistic(grid), prefer, pinned)
 
     def whole_team_plan(self, group: set[int]) -> GroupPlan:
         """The chain of the conclusion test (everyone where last known, optimistic belief),

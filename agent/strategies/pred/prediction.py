@@ -79,9 +79,8 @@ class Prediction:
         def make() -> ChainPlan:
             positions = {a: node.position(a) for a in sorted(counted)}
             # as my group would: where Alg. 1 has no chain, go and look at the doors it has not seen
-            optimistic = self.strategy.optimistic(info, stamps)
             return self.kept_plan(whole, positions, info) or self.strategy.first_chain(
-                positions, (info, optimistic)
+                positions, info, lambda: self.strategy.optimistic(info, stamps)
             )
 
         return self._plans.get(key, make)
