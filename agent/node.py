@@ -19,9 +19,9 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
 from protocol.lockstep import NodeSide, frames_of
-from protocol.messages import Command, Fault, Heartbeat, Observation, RxBatch, Telemetry, Tick
+from protocol.messages import Command, Fault, Heartbeat, Observation, Resync, RxBatch, Telemetry, Tick
 from protocol.transport.bootstrap import fetch_mission
-from protocol.transport.bus import BusOptions, Delivery
+from protocol.transport.bus import BusOptions, Delivery, WorldWatch
 
 log = logging.getLogger("relink.agent")
 
@@ -43,6 +43,8 @@ class AgentNode:
         self.lockstep = NodeSide(me, observes=self.role.observes)
         self.exit_code: int | None = None
         self.first_k: int | None = None  # the first tick seen
+        self.world = WorldWatch()
+        self.sent: list[tuple[str, bytes]] = []  # what the last step published, said again on a resync
 
     def run(self) -> int:
         keys, me = self.keys, self.me
@@ -52,6 +54,7 @@ class AgentNode:
                 bus.subscribe(keys.obs(me), "obs")
             bus.subscribe(keys.radio_rx(me), "rx")
             bus.subscribe(keys.tick(), "tick")  # for the end of the trial and faults aimed at us
+            bus.subscribe(keys.resync(), "resync")
             bus.watch_alive(keys.alive("world", "*"), "world")
             mission = fetch_mission(bus, keys, self.options.startup_s)
             if me not in (BASE, *range(mission.n_agents)):
@@ -68,6 +71,9 @@ class AgentNode:
                 if d is not None:
                     self._handle(d)
                 self._step_ready()
+                if self.exit_code is None and (why := self.world.ended(time.monotonic())):
+                    log.error("%s; %s stops", why, self.name)
+                    self.exit_code = 1
             return self.exit_code
 
     def _heartbeat(self) -> bytes:
@@ -75,9 +81,11 @@ class AgentNode:
 
     def _handle(self, d: Delivery) -> None:
         if d.tag == "world":
-            if not d.alive:
-                log.error("the world process is gone; %s stops", self.name)
-                self.exit_code = 1
+            self.world.take(d, time.monotonic())
+        elif d.tag == "resync":
+            if self.bus.decode(d, Resync) is not None:
+                for key, payload in self.sent:  # the receivers drop what they hold already
+                    self.bus.publish(key, payload)
         elif d.tag == "tick":
             tick = self.bus.decode(d, Tick)
             if tick is None:
@@ -121,9 +129,11 @@ class AgentNode:
             return
         t0 = time.perf_counter()
         cmd, out = self.brain.step(*due)
-        for frame in frames_of(self.me, cmd.k, out):
-            self.bus.publish(self.keys.radio_tx(self.me), encode(frame))
-        self.bus.publish(self.keys.cmd(self.me), encode(cmd))
+        tx = self.keys.radio_tx(self.me)
+        self.sent = [(tx, encode(frame)) for frame in frames_of(self.me, cmd.k, out)]
+        self.sent.append((self.keys.cmd(self.me), encode(cmd)))
+        for key, payload in self.sent:
+            self.bus.publish(key, payload)
         if self.role.telemetry:
             self._telemetry(cmd, (time.perf_counter() - t0) * 1000.0)
 

@@ -362,6 +362,7 @@ INJECT_FORMS = [
     ("radio-on", [("agent", int)], "switch it back on"),
     ("radio-clear", [], "lift every radio fault"),
     ("agent-kill", [("agent", int)], "the agent's process dies (SIGKILL)"),
+    ("router-restart", [], "the run's router dies (SIGKILL); its launcher restarts it"),
     ("agent-freeze", [("agent", int), ("seconds", float)], "the agent's process stops answering"),
 ]
 

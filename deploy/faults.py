@@ -6,7 +6,11 @@ faults:
   - {t: 20, kind: link-loss, p: 0.3}
   - {t: 25, kind: jam, zone: [40, 40, 8]}
   - {t: 30, kind: agent-freeze, agent: 2, seconds: 5}
+  - {t: 40, kind: router-restart}
 ```
+
+An `agent-kill` at t 0 is a robot lost before it is up; `router-restart` kills the run's router
+(SIGKILL), which its launcher starts again while the world holds the clock.
 
 The launcher (or `relink faults run`) publishes each on `ctl/fault` when the world's clock
 reaches its time; the world stamps and records it.
@@ -56,6 +60,7 @@ NEEDS = {
     "agent-kill": "agent",
     "agent-freeze": "agent",
 }
+NEED_NOTHING = ("radio-clear", "router-restart")
 
 
 def load_timeline(path: str | os.PathLike) -> list[tuple[float, Fault]]:
@@ -64,9 +69,9 @@ def load_timeline(path: str | os.PathLike) -> list[tuple[float, Fault]]:
     doc = read_yaml(read_text(path), source)
     timeline = doc.validate(Timeline)
     out = []
-    kinds = ", ".join([*NEEDS, "radio-clear"])
+    kinds = ", ".join([*NEEDS, *NEED_NOTHING])
     for i, tf in enumerate(timeline.faults):
-        if tf.kind not in NEEDS and tf.kind != "radio-clear":
+        if tf.kind not in NEEDS and tf.kind not in NEED_NOTHING:
             raise doc.error(("faults", i, "kind"), f"unknown fault {tf.kind!r}; one of {kinds}")
         need = NEEDS.get(tf.kind)
         if need is not None and getattr(tf, need) is None:

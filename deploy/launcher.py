@@ -64,7 +64,8 @@ class LaunchOptions:
     tls: Tls | None = None  # TLS on the router's endpoint (then a tls/ endpoint)
 
 
-RADIO_RESTARTS = 3  # times a dead radio is started again within one run
+RESTARTS = 3  # times a dead radio, or router, is started again within one run
+RESTARTED = ("radio", "router")  # the world holds the clock while either is gone
 
 
 def startup_allowance(n_agents: int) -> float:
@@ -111,6 +112,12 @@ class Supervisor:
         return sorted(int(c.name.split("-")[1]) for c in self.children
                       if c.name.startswith("agent-") and c.proc.poll() is not None)  # fmt: skip
 
+    def kill(self, name: str) -> None:
+        """SIGKILL a child now (an injected fault); what follows is what any death brings."""
+        for c in self.children:
+            if c.name == name and c.proc.poll() is None:
+                c.proc.kill()
+
     def expect_death(self, name: str) -> None:
         """A child that is meant to die (an injected agent-kill): its end is not a failure."""
         self.expected.add(name)
@@ -121,9 +128,9 @@ class Supervisor:
         for c in list(self.children):
             if c.proc.poll() is None or c.name in self.expected:
                 continue
-            if c.name == "radio" and c.proc.returncode != 0 and c.restarts < RADIO_RESTARTS:
-                # the world waits for a radio (bounded) and the trial goes on with the new one
-                print(f"relink: the radio {ended(c)}; restarting it", file=sys.stderr)
+            if c.name in RESTARTED and c.proc.returncode != 0 and c.restarts < RESTARTS:
+                # the world waits for a radio or a bus (bounded) and the trial goes on with the new one
+                print(f"relink: the {c.name} {ended(c)}; restarting it", file=sys.stderr)
                 self.children.remove(c)
                 self.start(c.name, c.args, c.restarts + 1)
                 continue
@@ -302,7 +309,17 @@ def _supervise(
     sent = 0
     started = False  # the world is ticking (it publishes its state from tick 0 on)
     said_lost = 0.0  # when the agents lost before the start were last told to the world
-    timeline = list(options.timeline)
+    last_k = -1  # the last state taken (a state is said again after a bus outage)
+    router_kill_at: float | None = None
+
+    # an agent-kill at t 0 is a robot lost before it is up: told to the world as one, below
+    def early(t: float, f: Fault) -> bool:
+        return t <= 0.0 and f.kind == "agent-kill"
+
+    for t, fault in options.timeline:
+        if early(t, fault):
+            sup.kill(f"agent-{fault.agent}")
+    timeline = [(t, f) for t, f in options.timeline if not early(t, f)]
     recorder = None
     if options.record is not None:
         from deploy.recording import Recorder
@@ -326,10 +343,16 @@ def _supervise(
                 fault = bus.decode(d, Fault)
                 if fault is not None and fault.kind == "agent-kill":
                     sup.expect_death(f"agent-{fault.agent}")
+                if fault is not None and fault.kind == "router-restart" and options.connect is None:
+                    router_kill_at = time.monotonic() + 0.2  # the world records it first
+            if router_kill_at is not None and time.monotonic() >= router_kill_at:
+                sup.kill("router")
+                router_kill_at = None
             if d is not None and d.key == keys.state():
                 state = bus.decode(d, WorldState)
                 started = started or state is not None
-                if state is not None:
+                if state is not None and state.k > last_k:
+                    last_k = state.k
                     if progress is not None:
                         progress(state.k, state.max_ticks)
                     if trace is not None:
@@ -354,6 +377,8 @@ def _supervise(
                         return end.result
                     d = bus.recv(timeout=0.1)
                 how = f"{dead.name} {ended(dead)} before the trial ended (logs in {sup.log_dir})"
+                if dead.restarts:  # one that could not be started again: its last word says why
+                    raise LaunchError(f"the {how}, {dead.restarts} restarts: {log_tail(dead.log, 1).strip()}")
                 raise LaunchError(f"{how}:\n{log_tail(dead.log)}")
     finally:
         if recorder is not None:

@@ -42,6 +42,9 @@ class Keys:
     def end(self) -> str:
         return f"{self.root}/sim/end"
 
+    def resync(self) -> str:
+        return f"{self.root}/sim/resync"
+
     def radio_tx(self, node: int | str) -> str:
         return f"{self.root}/radio/tx/{node}"
 

@@ -73,7 +73,19 @@ class RadioRestart:
         return f"k={self.k}"
 
 
-WorldEvent = Fault | AgentLost | AgentBack | RadioRestart  # what World.inject records
+@dataclass(frozen=True)
+class BusBack:
+    """The bus came back (a router restarted) while the world held the clock at tick k."""
+
+    k: int
+    kind: ClassVar[str] = "bus-back"
+
+    @property
+    def detail(self) -> str:
+        return f"k={self.k}"
+
+
+WorldEvent = Fault | AgentLost | AgentBack | RadioRestart | BusBack  # what World.inject records
 
 
 # -- the world's side ------------------------------------------------------------------------

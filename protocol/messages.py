@@ -45,6 +45,7 @@ FaultKind = Literal[
     "radio-clear",
     "agent-kill",
     "agent-freeze",
+    "router-restart",
 ]
 
 
@@ -252,6 +253,16 @@ class Heartbeat(Message):
     busy_s: float = Field(0.0, ge=0)  # since its main loop last came round
 
 
+class Resync(Message):
+    """The bus was down (every router gone) and is back: the world held the clock at tick k
+    and every node has its token up again. Samples sent during the outage may be lost, so each
+    node says again what it sent since its last step (frames, command; the radio its last
+    delivery); the receivers drop what they already hold, so nothing counts twice."""
+
+    TYPE: ClassVar[str] = "resync"
+    k: int = Field(ge=0)
+
+
 class Stop(Message):
     """The operator ends the trial now (on ctl/stop); the result says why."""
 
@@ -277,6 +288,7 @@ MESSAGE_TYPES: dict[str, type[Message]] = {
         LinkGraph,
         Telemetry,
         Heartbeat,
+        Resync,
         Stop,
     )
 }

@@ -19,10 +19,10 @@ from protocol.codec import DecodeError, decode, encode
 from protocol.grid import OccupancyGrid
 from protocol.keys import Keys
 from protocol.lockstep import RadioSide
-from protocol.messages import Frame, MapSnapshot, Tick
+from protocol.messages import Frame, MapSnapshot, Resync, Tick
 from protocol.snapshot import grid_of
 from protocol.transport.bootstrap import fetch_mission
-from protocol.transport.bus import BusOptions, Delivery
+from protocol.transport.bus import BusOptions, Delivery, WorldWatch
 from radio.model import Radio, RadioSettings
 
 log = logging.getLogger("relink.radio")
@@ -44,6 +44,9 @@ class RadioNode:
         self.maps: dict[int, OccupancyGrid] = {}
         self.ended = False
         self.joined_k = -1  # the tick being collected when it started (a restart mid-trial)
+        self.world = WorldWatch()
+        self.sent: list[tuple[str, bytes]] = []  # the last delivery, said again on a resync
+        self.waited_since: float | None = None  # since when the next Tick has waited
 
     def run(self) -> int:
         keys = self.keys
@@ -52,6 +55,7 @@ class RadioNode:
             bus.subscribe(keys.tick(), "tick")
             bus.subscribe(keys.radio_tx("*"), "tx")
             bus.subscribe(keys.map(), "map")
+            bus.subscribe(keys.resync(), "resync")
             bus.watch_alive(keys.alive("world", "*"), "world")
             mission = fetch_mission(bus, keys)
             radio = Radio(
@@ -70,24 +74,31 @@ class RadioNode:
                 self._handle(Delivery("tick", keys.tick(), current))
                 pending = self.lockstep.pending
                 self.joined_k = pending.k if pending is not None else -1
-            waited_since: float | None = None
             while not self.ended:
                 d = bus.recv(timeout=0.5)
                 if d is not None:
-                    if self._handle(d) == "world-gone":
-                        log.error("the world process is gone; the radio stops")
-                        return 1
-                while (tick := self.lockstep.pending) is not None and self._ready(tick, waited_since):
+                    self._handle(d)
+                if why := self.world.ended(time.monotonic()):
+                    log.error("%s; the radio stops", why)
+                    return 1
+                if self.world.down_since is not None:
+                    self.waited_since = None  # no patience is spent while the bus is down
+                while (tick := self.lockstep.pending) is not None and self._ready(tick):
                     self._deliver(tick)
-                    waited_since = None
-                if self.lockstep.pending is not None and waited_since is None:
-                    waited_since = time.monotonic()
+                    self.waited_since = None
+                if self.lockstep.pending is not None and self.waited_since is None:
+                    self.waited_since = time.monotonic()
             return 0
 
-    def _handle(self, d: Delivery) -> str | None:
+    def _handle(self, d: Delivery) -> None:
         if d.tag == "world":
-            return None if d.alive else "world-gone"
-        if d.tag == "tick":
+            self.world.take(d, time.monotonic())
+        elif d.tag == "resync":
+            if self.bus.decode(d, Resync) is not None:
+                for key, payload in self.sent:  # the nodes drop what they hold already
+                    self.bus.publish(key, payload)
+                self.waited_since = None  # the frames lost in the outage are being said again
+        elif d.tag == "tick":
             tick = self.bus.decode(d, Tick)
             if tick is not None and tick.over:
                 self.ended = True
@@ -100,12 +111,11 @@ class RadioNode:
         elif d.tag == "tx":
             frame = self.bus.decode(d, Frame)
             if frame is None:
-                return None
+                return
             if self.keys.node_of(d.key) != frame.src:
                 self.bus.drops.add(d.key, "wrong-sender")
             else:
                 self._drop(d, self.lockstep.take_frame(frame))
-        return None
 
     def _drop(self, d: Delivery, why: str | None) -> None:
         if why is not None:
@@ -114,7 +124,8 @@ class RadioNode:
     def _take_map(self, snap: MapSnapshot) -> None:
         self.maps[snap.version] = grid_of(snap)
 
-    def _ready(self, tick: Tick, waited_since: float | None) -> bool:
+    def _ready(self, tick: Tick) -> bool:
+        waited_since = self.waited_since
         if tick.map_version not in self.maps:
             if waited_since is not None and time.monotonic() - waited_since > 1.0:
                 data = self.bus.fetch(self.keys.map())
@@ -139,10 +150,12 @@ class RadioNode:
         for old in [v for v in self.maps if v < tick.map_version]:
             del self.maps[old]
         batches, links = self.lockstep.deliver(grid)
-        for rx in batches:
-            self.bus.publish(self.keys.radio_rx(rx.agent), encode(rx))
+        self.sent = [(self.keys.radio_rx(rx.agent), encode(rx)) for rx in batches]
         latency_ms = (time.perf_counter() - t0) * 1000.0
-        self.bus.publish(self.keys.radio_links(), encode(links.model_copy(update={"latency_ms": latency_ms})))
+        links = links.model_copy(update={"latency_ms": latency_ms})
+        self.sent.append((self.keys.radio_links(), encode(links)))
+        for key, payload in self.sent:
+            self.bus.publish(key, payload)
 
 
 def run_radio(options: RadioOptions) -> int:

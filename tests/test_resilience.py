@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -329,3 +330,67 @@ def test_the_radio_killed_mid_trial_is_restarted_and_the_trial_goes_on(tmp_path)
     got.pop("faults", None)  # a restart the world noticed is recorded there
     assert got == want
     assert _gone(ep, 10) == []
+
+
+def test_the_router_killed_mid_trial_is_restarted_and_the_result_is_the_undisturbed_one(tmp_path):
+    """SIGKILL to the router once the ticks run: the launcher starts it again on the same
+    endpoint, every session reconnects on its own, the world holds the clock until every node
+    is back and has them say again what the outage may have lost; Pred's result (a strategy
+    whose every step depends on the frames heard) is the in-process one, field for field."""
+    ep, out = free_endpoint(), tmp_path / "run"
+    run = start("run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json")
+    try:
+        _started(out / "logs")
+        time.sleep(1.0)
+        os.kill(_pid_of(ep, "router"), signal.SIGKILL)
+        run_out, run_err = run.communicate(timeout=240)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 0, run_err
+    assert "the router was killed by signal 9; restarting it" in run_err
+    world_log = (out / "logs" / "world.log").read_text()
+    assert "the bus is back" in world_log
+    assert "no command from" not in world_log and "is gone" not in world_log  # nobody stalled or lost
+    got = json.loads(run_out)
+    assert [f["kind"] for f in got.pop("faults")] == ["bus-back"]
+    inproc = relink("run", "--inproc", "--seed", "8", "--strategy", "pred", "--json")
+    want = without_wall(json.loads(inproc.stdout))
+    assert "faults" not in want
+    assert without_wall(got) == want
+    assert _gone(ep, 10) == []
+
+
+def test_a_bus_that_does_not_come_back_ends_the_run_with_one_line_and_nothing_left(tmp_path):
+    """SIGKILL to the router and its port taken at once by someone else: each restart fails,
+    and the run ends (exit 2) with one line that names the router and why, every process gone."""
+    ep, out = free_endpoint(), tmp_path / "run"
+    port = int(ep.rsplit(":", 1)[1])
+    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--out", str(out), "--json")
+    squatter = socket.socket()
+    try:
+        _started(out / "logs")
+        os.kill(_pid_of(ep, "router"), signal.SIGKILL)
+        killed = time.monotonic()
+        squatter.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        while True:  # the port is free once the killed router is gone, before a new one starts
+            try:
+                squatter.bind(("127.0.0.1", port))
+                break
+            except OSError:
+                assert time.monotonic() - killed < 1.0, "the port never came free"
+                time.sleep(0.002)
+        squatter.listen()
+        run_out, run_err = run.communicate(timeout=120)
+        took = time.monotonic() - killed
+    finally:
+        squatter.close()
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == 2, run_err
+    errors = [line for line in run_err.splitlines() if line.startswith("relink: error:")]
+    assert len(errors) == 1 and "router" in errors[0] and f"port {port} is in use" in errors[0], run_err
+    assert "Traceback" not in run_err
+    assert run_out == ""
+    assert took < 30, took  # three restarts of a second or so each, then the stop
+    assert _gone(ep, 5) == []

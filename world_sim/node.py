@@ -20,8 +20,8 @@ from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.config import RunConfig
 from protocol.keys import Keys
-from protocol.lockstep import RadioRestart, WorldEvent, WorldSide
-from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Stop, TrialEnd, WorldState
+from protocol.lockstep import BusBack, RadioRestart, WorldEvent, WorldSide
+from protocol.messages import Command, Fault, Heartbeat, MapSnapshot, Resync, Stop, TrialEnd, WorldState
 from protocol.results import TrialResult
 from protocol.snapshot import packed
 from protocol.transport.bus import BusOptions, Delivery
@@ -41,6 +41,7 @@ class WorldOptions:
     deadline_s: float = 10.0  # a node silent this long in one tick is stalled for that tick
     hang_s: float = 2.0  # an agent whose heartbeat stops this long is hung: not waited for
     radio_wait_s: float = 30.0  # how long the trial waits for a radio that is gone to come back
+    bus_wait_s: float = 30.0  # how long it waits for a bus that went down (a router restarting)
     startup_s: float = 60.0  # every process must be up by then
     realtime: float | None = None  # tick on the wall clock at this factor (gives up equivalence)
 
@@ -73,6 +74,8 @@ class WorldNode:
         self.alive: set[str] = set()  # liveliness tokens present
         self.beats: dict[int, tuple[float, float]] = {}  # agent -> (arrival, busy_s) of its last beat
         self.stopped = ""
+        self.bus_down = False  # every token went with the router: the clock holds until it is back
+        self.state_bytes = b""
 
     # -- the process -------------------------------------------------------------------
     def run(self) -> TrialResult:
@@ -159,7 +162,18 @@ class WorldNode:
         budget = self.options.deadline_s if period is None else min(self.options.deadline_s, period)
         deadline = t0 + budget
         self.lockstep.open(k)
+        resynced: float | None = None
         while not self.stopped:
+            if self.bus_down:
+                if not self._await_bus(k):
+                    break
+                resynced, deadline = -1.0, time.monotonic() + budget
+            if resynced is not None and time.monotonic() - resynced > 1.0:
+                # samples of the outage may be lost: everyone says again what it sent, until the
+                # tick is in (a node's subscriptions may come back after its token)
+                resend()
+                self._resync(k)
+                resynced = time.monotonic()
             if not self._radio_up:
                 if not self._await_radio(k):
                     break
@@ -196,6 +210,39 @@ class WorldNode:
         log.warning("tick %d: a radio is back; the trial goes on", k)
         self._record([RadioRestart(k)])
         return not self.stopped
+
+    def _await_bus(self, k: int) -> bool:
+        """The bus went down (its router lost; every node's session reconnects on its own):
+        hold the clock until a router is back and every node waited for has its token up
+        again; an agent not back in time is lost, a radio or base not back ends the trial."""
+        wait = self.options.bus_wait_s
+        log.warning("tick %d: the bus is down (no router); holding the clock up to %g s", k, wait)
+        deadline = time.monotonic() + wait
+        while not self.stopped and not (self.bus.connected() and self._expected() <= self.alive):
+            d = self.bus.recv(timeout=min(0.25, max(0.0, deadline - time.monotonic())))
+            cmd = None if d is None else self._handle(d, k)
+            if cmd is not None:
+                self.lockstep.take(cmd)
+            if d is None and time.monotonic() >= deadline:
+                gone = sorted(filter(None, map(self.keys.parse_alive, self._expected() - self.alive)))
+                if not self.bus.connected() or any(role != "agent" for role, _ in gone):
+                    self.stopped = f"the bus was down for {wait:g} s"
+                    log.error("tick %d: %s; the trial ends", k, self.stopped)
+                    return False
+                for _, i in gone:
+                    log.warning("tick %d: agent %d is not back after the bus came back", k, i)
+                    self._record(self.lockstep.lose(i))
+        self.bus_down = False
+        now = time.monotonic()
+        self.beats = {i: (now, busy) for i, (_, busy) in self.beats.items()}  # no beat came: none could
+        log.warning("tick %d: the bus is back; every node says again what it sent", k)
+        self._record([BusBack(k)])
+        return not self.stopped
+
+    def _resync(self, k: int) -> None:
+        self.bus.publish(self.keys.resync(), encode(Resync(k=k)))
+        if self.state_bytes:
+            self.bus.publish(self.keys.state(), self.state_bytes)
 
     def _catch_hung(self, k: int) -> None:
         """An agent whose heartbeat stopped (a stopped process) or whose main loop has been
@@ -235,6 +282,9 @@ class WorldNode:
         """One delivery; returns a command of tick k from the node its key names."""
         if d.tag == "alive":
             (self.alive.add if d.alive else self.alive.discard)(d.key)
+            if d.cut:  # the bus went down, not the node
+                self.bus_down = True
+                return None
             who = self.keys.parse_alive(d.key)
             if not d.alive and who is not None and who[0] == "agent":
                 lost = self.lockstep.lose(who[1])
@@ -308,4 +358,5 @@ class WorldNode:
             groups=w.metrics.groups_final,
             outcome=w.outcome,
         )
-        self.bus.publish(self.keys.state(), encode(state))
+        self.state_bytes = encode(state)
+        self.bus.publish(self.keys.state(), self.state_bytes)

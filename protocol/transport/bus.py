@@ -8,6 +8,7 @@ core single-threaded and the order of work explicit.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import queue
 import threading
@@ -46,12 +47,46 @@ class BusOptions:
 @dataclass(frozen=True)
 class Delivery:
     """One thing that reached the node: a sample on a subscribed key, or a liveliness change
-    (`alive` False when the token went away)."""
+    (`alive` False when the token went away; `cut` when this node had no router at that
+    moment: the bus went down, which says nothing of the token's owner)."""
 
     tag: str
     key: str
     payload: bytes = b""
     alive: bool = True
+    cut: bool = False
+
+
+CUT_GRACE_S = 0.25  # a token's loss and its router's: reported within this of each other
+BUS_WAIT_S = 60.0  # how long a node waits for a bus that went down (a router restarting)
+
+
+class WorldWatch:
+    """A node's view of the world's liveliness token: the world gone ends the node; the bus
+    gone (its router lost, which takes every token with it) only pauses it, for at most
+    `patience_s`, while the router restarts and the session reconnects on its own."""
+
+    def __init__(self, patience_s: float = BUS_WAIT_S) -> None:
+        self.patience_s = patience_s
+        self.down_since: float | None = None  # when the bus went down, while it is
+        self.world_gone = False
+
+    def take(self, d: Delivery, now: float) -> None:
+        if d.alive:
+            self.down_since = None
+        elif d.cut:
+            self.down_since = now
+            log.warning("the bus is down (no router): waiting up to %g s for it", self.patience_s)
+        else:
+            self.world_gone = True
+
+    def ended(self, now: float) -> str | None:
+        """Why the node stops now, or None."""
+        if self.world_gone:
+            return "the world process is gone"
+        if self.down_since is not None and now - self.down_since > self.patience_s:
+            return f"the bus was down for {self.patience_s:g} s"
+        return None
 
 
 class Bus:
@@ -65,6 +100,7 @@ class Bus:
         tls: Tls | None = None,
     ) -> None:
         self.name = name
+        self.mode = mode
         self.session = open_session(mode, connect, listen, credentials=credentials, tls=tls)
         self.inbox: queue.Queue[Delivery] = queue.Queue()
         self.drops = Drops(name)
@@ -73,6 +109,15 @@ class Bus:
         self._stop = threading.Event()
         self._beating: threading.Thread | None = None
         self._parent = os.getppid() if os.environ.get(SUPERVISED_ENV) == str(os.getppid()) else None
+        self._router_lost_at = -math.inf  # when a router's transport last closed
+        self._changes: dict[str, int] = {}  # liveliness changes seen per key
+        self._lock = threading.Lock()
+        if mode == "client":
+            self._entities.append(self.session.info.declare_transport_events_listener(self._on_transport))
+
+    def _on_transport(self, event: zenoh.TransportEvent) -> None:
+        if event.kind == zenoh.SampleKind.DELETE and event.transport.whatami == zenoh.WhatAmI.ROUTER:
+            self._router_lost_at = time.monotonic()
 
     # -- receiving ---------------------------------------------------------------------
     def subscribe(self, key: str, tag: str) -> None:
@@ -84,11 +129,29 @@ class Bus:
         self._entities.append(self.session.declare_subscriber(key, on_sample))
 
     def watch_alive(self, key: str, tag: str = "alive") -> None:
-        """Liveliness tokens under `key`: present ones now (history), then every change."""
+        """Liveliness tokens under `key`: present ones now (history), then every change. A
+        loss is delivered CUT_GRACE_S late, marked `cut` when a router's transport closed
+        within that time of it (a lost router takes every token with it, and Zenoh reports
+        the two in either order), and not at all when the token came back meanwhile."""
         put = self.inbox.put
 
         def on_change(sample: zenoh.Sample) -> None:
-            put(Delivery(tag, str(sample.key_expr), alive=sample.kind == zenoh.SampleKind.PUT))
+            name, at = str(sample.key_expr), time.monotonic()
+            with self._lock:
+                seen = self._changes[name] = self._changes.get(name, 0) + 1
+            if sample.kind == zenoh.SampleKind.PUT:
+                put(Delivery(tag, name))
+                return
+
+            def judged() -> None:
+                with self._lock:
+                    if self._changes[name] != seen:
+                        return  # back already, or gone again (that loss is judged on its own)
+                put(Delivery(tag, name, alive=False, cut=abs(self._router_lost_at - at) <= CUT_GRACE_S))
+
+            later = threading.Timer(CUT_GRACE_S, judged)
+            later.daemon = True
+            later.start()
 
         self._entities.append(self.session.liveliness().declare_subscriber(key, on_change, history=True))
 
@@ -105,6 +168,11 @@ class Bus:
                     raise SystemExit(f"{self.name}: the launcher is gone; exiting") from None
                 if deadline is not None and time.monotonic() >= deadline:
                     return None
+
+    def connected(self) -> bool:
+        """A router is reachable now (a client's session reconnects on its own after a loss;
+        a router or peer is its own bus)."""
+        return self.mode != "client" or bool(list(self.session.info.routers_zid()))
 
     def decode(self, delivery: Delivery, expected: type[M]) -> M | None:
         """The message, or None after counting the drop against the key it came on."""

@@ -6,9 +6,9 @@ query and declare tokens only on the keys of its part in the lockstep. Default: 
 
 | role      | publishes                                  | subscribes to                          |
 |-----------|--------------------------------------------|----------------------------------------|
-| agent i   | radio/tx/i, sim/cmd/i, agent/i/status      | radio/rx/i, sim/obs/i, sim/tick        |
-| base      | radio/tx/-1, sim/cmd/-1                    | radio/rx/-1, sim/tick                  |
-| radio     | radio/rx/*, radio/links                    | radio/tx/*, sim/tick, sim/map          |
+| agent i   | radio/tx/i, sim/cmd/i, agent/i/status      | radio/rx/i, sim/obs/i, sim/tick, sim/resync |
+| base      | radio/tx/-1, sim/cmd/-1                    | radio/rx/-1, sim/tick, sim/resync      |
+| radio     | radio/rx/*, radio/links                    | radio/tx/*, sim/tick, sim/map, sim/resync |
 | world     | sim/** (all but the commands)              | sim/cmd/*, ctl/**                      |
 | operator  | ctl/**                                     | everything                             |
 | monitor   | nothing                                    | everything                             |
@@ -97,19 +97,19 @@ def grants(n_agents: int) -> dict[str, Grant]:
         pub = (f"radio/tx/{i}", f"sim/cmd/{i}", f"agent/{i}/beat") + (
             () if i == BASE else (f"agent/{i}/status",)
         )
-        sub = (f"radio/rx/{i}", "sim/tick") + (() if i == BASE else (f"sim/obs/{i}",))
+        sub = (f"radio/rx/{i}", "sim/tick", "sim/resync") + (() if i == BASE else (f"sim/obs/{i}",))
         role = "base" if i == BASE else "agent"
         return Grant(publish=pub, subscribe=sub, query=("sim/mission",), token=(f"alive/{role}/{i}",))
 
     out = {agent_user(i): node(i) for i in [BASE, *range(n_agents)]}
     out["radio"] = Grant(
         publish=("radio/rx/*", "radio/links"),
-        subscribe=("radio/tx/*", "sim/tick", "sim/map"),
+        subscribe=("radio/tx/*", "sim/tick", "sim/map", "sim/resync"),
         query=("sim/mission", "sim/map", "sim/tick"),
         token=("alive/radio/0",),
     )
     out["world"] = Grant(
-        publish=("sim/tick", "sim/obs/*", "sim/state", "sim/map", "sim/end"),
+        publish=("sim/tick", "sim/obs/*", "sim/state", "sim/map", "sim/end", "sim/resync"),
         subscribe=("sim/cmd/*", "agent/*/beat", "ctl/**"),
         serve=("sim/mission", "sim/map", "sim/tick"),
         token=("alive/world/0",),
