@@ -425,6 +425,28 @@ def cmd_monitor(args) -> int:
     )
 
 
+def cmd_ros2_bridge(args) -> int:
+    from deploy.ros2.bridge import run_bridge
+
+    if args.domain is not None and args.domain < 0:
+        raise UserError(f"--domain {args.domain}: a ROS domain id is 0 or more")
+    try:
+        return run_bridge(
+            _connect(args), args.run, domain=args.domain, duration=args.duration,
+            credentials=_credentials(args), tls=_tls(args),
+        )  # fmt: skip
+    except ValueError as exc:  # ROS_DOMAIN_ID that is not a number
+        raise UserError(str(exc)) from None
+
+
+def cmd_export(args) -> int:
+    from deploy.ros2.bag import export_rosbag2
+
+    counts = export_rosbag2(args.from_, args.rosbag2)
+    print(f"wrote {args.rosbag2}: {sum(counts.values())} messages on {len(counts)} topics", file=sys.stderr)
+    return 0
+
+
 def cmd_maps(args) -> int:
     from world_sim.maps import BUILTIN_MAPS, SUITE, description, load_map
 
@@ -648,6 +670,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plain", action="store_true", help="one line per tick instead of the live view")
     p.add_argument("--duration", type=float, metavar="S", help="detach after S seconds")
     p.set_defaults(func=cmd_monitor)
+
+    p = sub.add_parser("ros2-bridge", help="publish a running trial to ROS 2 over rmw_zenoh (no ROS needed)")
+    _add_node_args(p)
+    p.add_argument("--domain", type=int, metavar="N", help="ROS domain id (default ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--duration", type=float, metavar="S", help="detach after S seconds")
+    p.set_defaults(func=cmd_ros2_bridge)
+
+    p = sub.add_parser("export", help="a recording in another format")
+    p.add_argument("--from", dest="from_", required=True, metavar="FILE.mcap", help="a `--record` recording")
+    p.add_argument("--rosbag2", required=True, metavar="DIR", help="a new rosbag2 (MCAP) of the ROS 2 topics")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("inject", help="inject a fault into a running system")
     _add_node_args(p)
