@@ -346,3 +346,69 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store):
     assert store.deserialize_cdr(scans[0][1], "sensor_msgs/msg/LaserScan").ranges[0] == np.float32(1.5)
     assert store.deserialize_cdr(late_maps[0], convert.MAP.msgtype).info.width == 6
     assert any(key.startswith(f"{domain}/relink/chain/") for key, _, _ in samples)
+
+
+# -- a recording as a rosbag2 ------------------------------------------------------------------------
+
+
+def record(path, samples: list[tuple[str, bytes]]) -> None:
+    from deploy.recording import Recorder
+
+    rec = Recorder(path)
+    for i, (key, payload) in enumerate(samples):
+        rec.write(key, payload, 1_000_000_000 + i * 1000)
+    rec.close()
+
+
+def test_a_recording_exports_as_a_rosbag2_that_rosbags_reads_back(tmp_path, store):
+    from procs import relink
+    from rosbags.rosbag2 import Reader
+    from rosbags.rosbag2.metadata import QosDurability
+
+    rec, bag = tmp_path / "trial.mcap", tmp_path / "bag"
+    samples = [(KEYS.mission(), mission().to_bytes()), (KEYS.map(), encode(snapshot()))]
+    for k in range(4):
+        samples += [(KEYS.tick(), encode(tick(k))), (KEYS.obs(0), encode(observation(0, k)))]
+    samples += [(KEYS.obs(1), b"garbage on the bus"), (KEYS.end(), encode(end()))]
+    record(rec, samples)
+    p = relink("export", "--from", str(rec), "--rosbag2", str(bag))
+    assert p.returncode == 0, p.stderr
+    assert "18 messages on 6 topics" in p.stderr  # the garbage sample dropped
+
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {
+            "/map": 1,
+            "/clock": 4,
+            "/robot0/pose": 4,
+            "/robot0/scan": 4,
+            "/tf": 4,
+            "/relink/chain": 1,
+        }
+        by_topic = {c.topic: c for c in reader.connections}
+        assert by_topic["/map"].ext.offered_qos_profiles[0].durability == QosDurability.TRANSIENT_LOCAL
+        stamps, clocks = [], []
+        for conn, stamp, data in reader.messages(connections=[by_topic["/clock"]]):
+            stamps.append(stamp)
+            clocks.append(store.deserialize_cdr(data, conn.msgtype).clock.nanosec)
+    assert clocks == [0, 200_000_000, 400_000_000, 600_000_000]
+    assert stamps == sorted(stamps) and stamps[0] >= 1_000_000_000  # the recording's times
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (
+            ["export", "--from", "/nonexistent/r.mcap", "--rosbag2", "/tmp/relink-no-bag"],
+            "/nonexistent/r.mcap",
+        ),
+        (["export", "--from", "/nonexistent/r.mcap", "--rosbag2", "/"], "/: exists already"),
+        (["ros2-bridge", "--domain", "-1"], "--domain -1: a ROS domain id is 0 or more"),
+    ],
+)
+def test_bad_input_is_one_line(args, says):
+    from procs import relink
+
+    p = relink(*args)
+    err = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(err) == 1 and says in err[0], p.stderr

@@ -90,8 +90,10 @@ def export_rosbag2(recording: str | os.PathLike, out: str | os.PathLike) -> dict
     except FileNotFoundError:
         raise
     except (WriterError, OSError) as exc:
+        shutil.rmtree(out, ignore_errors=True)
         raise RecordingError(f"{out}: cannot write the rosbag2 ({exc})") from None
     except Exception as exc:  # the mcap reader raises several unrelated types
+        shutil.rmtree(out, ignore_errors=True)  # no half-written bag left behind
         raise RecordingError(f"{source}: not an MCAP recording ({type(exc).__name__})") from None
     if not counts:
         shutil.rmtree(out, ignore_errors=True)
