@@ -324,9 +324,8 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store):
     assert node.token() in tokens
     for topic in (convert.MAP, convert.CLOCK, convert.pose_topic(0), convert.scan_topic(0)):
         h = store.hash_rihs01(topic.msgtype)
-        assert any(
-            t.endswith(node.publisher_token(0, topic.name, topic.msgtype, h, topic.qos)[-80:]) for t in tokens
-        )
+        expected = {node.publisher_token(i, topic.name, topic.msgtype, h, topic.qos) for i in range(1, 20)}
+        assert len(expected & set(tokens)) == 1, topic  # one publisher, its entity id one of the node's
 
     clock = [(parse_attachment(att), payload) for key, payload, att in samples if key == clock_key]
     seqs = [seq for (seq, _, _), _ in clock]
