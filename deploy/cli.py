@@ -414,6 +414,10 @@ def cmd_monitor(args) -> int:
     from deploy.monitor import run_monitor
 
     record = Path(args.record) if args.record else None
+    if args.foxglove is not None:
+        from deploy.foxglove_live import parse_address
+
+        args.foxglove = parse_address(args.foxglove)
     return run_monitor(
         _connect(args),
         args.run,
@@ -422,6 +426,7 @@ def cmd_monitor(args) -> int:
         duration=args.duration,
         credentials=_credentials(args),
         tls=_tls(args),
+        foxglove=args.foxglove,
     )
 
 
@@ -647,6 +652,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
     p.add_argument("--plain", action="store_true", help="one line per tick instead of the live view")
     p.add_argument("--duration", type=float, metavar="S", help="detach after S seconds")
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="HOST:PORT",
+        help="serve the live scene to the Foxglove app (default 127.0.0.1:8765; docs/foxglove.md)",
+    )
     p.set_defaults(func=cmd_monitor)
 
     p = sub.add_parser("inject", help="inject a fault into a running system")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from deploy.foxglove_live import FoxgloveError
 from deploy.recording import RecordingError
 from deploy.trials import TrialError
 from protocol.transport.security import SecurityError
@@ -18,6 +19,7 @@ USER_ERRORS: tuple[type[Exception], ...] = (
     SessionError,
     SecurityError,
     RecordingError,
+    FoxgloveError,
     StartupError,
     TimeoutError,
 )

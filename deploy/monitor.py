@@ -3,8 +3,9 @@
 It listens to everything under `relink/<run>/**` and shows the map with the agents, the
 groups and links, each agent's status, mode and goal, and the tick rate; `--plain` prints
 one line per tick instead (for logs and scripts); `--record FILE.mcap` writes every sample
-to an MCAP file that `relink plot --from` draws. It only listens: attaching or detaching a
-monitor never changes a trial.
+to an MCAP file that `relink plot --from` draws; `--foxglove HOST:PORT` serves the scene to
+the Foxglove app (deploy.foxglove_live). It only listens: attaching or detaching a monitor
+never changes a trial.
 """
 
 from __future__ import annotations
@@ -142,28 +143,43 @@ def run_monitor(
     duration: float | None = None,
     credentials: Credentials | None = None,
     tls: Tls | None = None,
+    foxglove: tuple[str, int] | None = None,
 ) -> int:
     keys = Keys(run)
     view = View(keys)
-    recorder = None
+    recorder = server = scene = None
+    if foxglove is not None:  # first: a port in use is refused before the bus is joined
+        from deploy.foxglove_live import REFRESH_S, LiveScene
+        from deploy.foxglove_scene import Scene
+
+        server, scene = LiveScene(*foxglove), Scene(keys)
+        print(f"Foxglove: open connection {server.url}", file=sys.stderr, flush=True)
     if record is not None:
         from deploy.recording import Recorder
 
         recorder = Recorder(record)
+
+    def tap(key: str, payload: bytes, time_ns: int) -> None:
+        """A sample to the recording and the Foxglove view."""
+        if recorder is not None:
+            recorder.write(key, payload, time_ns)
+        if server is not None:
+            server.publish(scene.take(key, payload, time_ns), time_ns)
+
     start = time.monotonic()
     live = None
+    last_refresh = start
     try:
         with Bus("monitor", connect, credentials=credentials, tls=tls) as bus:
             bus.subscribe(keys.all(), "any")
             view.mission, raw = _mission(bus, keys)
             snap = bus.fetch(keys.map(), timeout=2.0)
             now_ns = time.time_ns()
-            if recorder is not None and raw is not None:
-                recorder.write(keys.mission(), raw, now_ns)
+            if raw is not None:
+                tap(keys.mission(), raw, now_ns)
             if snap:
                 view.take(keys.map(), snap, time.monotonic())
-                if recorder is not None:
-                    recorder.write(keys.map(), snap, now_ns)
+                tap(keys.map(), snap, now_ns)
             if not plain:
                 from rich.live import Live
 
@@ -171,14 +187,18 @@ def run_monitor(
                 live.start()
             last_draw = 0.0
             while duration is None or time.monotonic() - start < duration:
+                if server is not None and time.monotonic() - last_refresh > REFRESH_S:
+                    server.publish(scene.refresh(time.time_ns()), time.time_ns())
+                    last_refresh = time.monotonic()
                 d: Delivery | None = bus.recv(timeout=0.25)
                 if d is None:
                     continue
-                if recorder is not None:
-                    recorder.write(d.key, d.payload, time.time_ns())
+                tap(d.key, d.payload, time.time_ns())
                 what = view.take(d.key, d.payload, time.monotonic())
                 if view.mission is None and what == "state":
-                    view.mission, _ = _mission(bus, keys)
+                    view.mission, raw = _mission(bus, keys)
+                    if raw is not None:
+                        tap(keys.mission(), raw, time.time_ns())
                 if what == "state" and plain:
                     print(view.line(), flush=True)
                 if live is not None and time.monotonic() - last_draw > 0.2:
@@ -192,6 +212,8 @@ def run_monitor(
             live.stop()
         if recorder is not None:
             recorder.close()
+        if server is not None:
+            server.close()
     if view.end is not None:
         from deploy.report import summary_text
 

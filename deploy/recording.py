@@ -1,6 +1,8 @@
 """Recordings of the bus as MCAP (the robotics log format): every sample on `relink/<run>/**`
 becomes a message on the channel named by its key, msgpack-encoded as on the wire. The
 mission, which the world only serves on query, is recorded once on `sim/mission` too.
+Beside them, the Foxglove scene of deploy.foxglove_scene (the live view's channels, protobuf
+with their schemas), so that the Foxglove app plays a recording back as the live view.
 
 Reading one back gives what a figure of the trial needs: the prior and the final true map,
 base and goal, every agent's positions per tick, and the result.
@@ -30,11 +32,15 @@ class RecordingError(ValueError):
 
 
 class Recorder:
-    def __init__(self, path: str | os.PathLike) -> None:
+    """`count` is the bus samples written; the scene's messages come on top."""
+
+    def __init__(self, path: str | os.PathLike, scene: bool = True) -> None:
         self._fh: BinaryIO = open(path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._fh)
         self._writer.start(profile="relink", library="relink")
         self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._scene = None if scene else False  # made on the first key: it names the run
         self.count = 0
 
     def write(self, key: str, payload: bytes, time_ns: int) -> None:
@@ -44,10 +50,41 @@ class Recorder:
             self._channels[key] = channel
         self._writer.add_message(channel, log_time=time_ns, data=payload, publish_time=time_ns)
         self.count += 1
+        if self._scene is None:
+            self._scene = _scene_for(key)
+        if self._scene:
+            for topic, msg in self._scene.take(key, payload, time_ns):
+                self._write_scene(topic, msg, time_ns)
+
+    def _write_scene(self, topic: str, msg, time_ns: int) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            schema = msg.get_schema()
+            sid = self._schemas.get(schema.name)
+            if sid is None:
+                sid = self._writer.register_schema(
+                    name=schema.name, encoding=schema.encoding, data=schema.data
+                )
+                self._schemas[schema.name] = sid
+            channel = self._writer.register_channel(topic=topic, message_encoding="protobuf", schema_id=sid)
+            self._channels[topic] = channel
+        self._writer.add_message(channel, log_time=time_ns, data=msg.encode(), publish_time=time_ns)
 
     def close(self) -> None:
         self._writer.finish()
         self._fh.close()
+
+
+def _scene_for(key: str):
+    """The Foxglove scene of the run a key belongs to (False for a key of no run)."""
+    from deploy.foxglove_scene import Scene
+    from protocol.keys import Keys
+
+    parts = key.split("/")
+    try:
+        return Scene(Keys(parts[1])) if len(parts) > 2 and parts[0] == "relink" else False
+    except ValueError:
+        return False
 
 
 @dataclass(frozen=True)
