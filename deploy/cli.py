@@ -465,7 +465,13 @@ def cmd_scenario_export(args) -> int:
 def cmd_plot(args) -> int:
     from deploy.report import plot_run_dir, plot_seed
 
-    if args.from_:
+    if args.foxglove_layout:
+        from deploy.foxglove_layout import draw_layout
+
+        if not args.from_:
+            raise UserError("plot --foxglove-layout: give the recording with --from FILE.mcap")
+        out = draw_layout(Path(args.from_), Path(args.foxglove_layout))
+    elif args.from_:
         from deploy.recording import plot_recording
 
         out = plot_recording(Path(args.from_), Path(args.out) if args.out else None)
@@ -705,6 +711,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
     p.add_argument("--from", dest="from_", metavar="FILE.mcap", help="draw a trial from a recording")
     p.add_argument("--out", metavar="FILE.png")
+    p.add_argument(
+        "--foxglove-layout",
+        metavar="FILE.png",
+        help="with --from: draw the recording's Foxglove scene and log",
+    )
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("bench", help="benchmarks")

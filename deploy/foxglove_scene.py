@@ -248,7 +248,7 @@ def goals_update(plans: dict[int, GroupPlan], members: dict[int, list[int]], tim
         for a, (x, y) in sorted(plan.goals.items()):
             a_rgb = color(rgb, 0.85 if a in mine else 0.3)
             cubes.append(CubePrimitive(pose=at(x, y, 0.3), size=Vector3(x=0.9, y=0.9, z=0.6), color=a_rgb))
-            texts.append(label(x, y, f"goal {a}", rgb))
+            texts.append(label(x, y, f"g{a}", rgb))
         meta = {"k": str(plan.k), "leader": str(plan.leader), "ok": str(plan.ok).lower()}
         out.append(entity(f"goals/{g}", time_ns, meta, cubes=cubes, texts=texts))
     return replace_all(out, time_ns)
@@ -313,6 +313,7 @@ class Scene:
     drops: dict[str, int] = field(default_factory=dict)  # reason -> frames dropped so far
     mode: dict[int, str] = field(default_factory=dict)  # each agent's mode, from its telemetry
     lost: set[int] = field(default_factory=set)
+    stalled: set[int] = field(default_factory=set)
     bad: int = 0
 
     def take(self, key: str, payload: bytes, time_ns: int) -> Out:
@@ -400,9 +401,10 @@ class Scene:
         for a in sorted(set(s.dead) - self.lost):
             out.append((TOPICS["log"], log(LogLevel.Error, f"tick {s.k}: agent {a} lost", time_ns)))
         self.lost |= set(s.dead)
-        if s.stalled:
-            msg = f"tick {s.k}: stalled {', '.join(map(str, s.stalled))}"
-            out.append((TOPICS["log"], log(LogLevel.Warning, msg, time_ns)))
+        if set(s.stalled) != self.stalled:  # said when it changes: a loaded host stalls every tick
+            who = ", ".join(map(str, sorted(s.stalled))) or "none"
+            out.append((TOPICS["log"], log(LogLevel.Warning, f"tick {s.k}: stalled agents: {who}", time_ns)))
+            self.stalled = set(s.stalled)
         return out
 
     def _chain(self, group: dict[int, int], time_ns: int) -> SceneUpdate:

@@ -18,7 +18,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
-from procs import relink
+from procs import ROOT, relink
 
 from deploy.foxglove_live import FoxgloveError, LiveScene, parse_address
 from deploy.foxglove_scene import GRID_FIELDS, SCHEMAS, TOPICS, Scene, grid_message, group_rgb
@@ -384,3 +384,31 @@ def test_monitor_foxglove_on_a_taken_port_exits_2_with_one_line():
     (line,) = p.stderr.strip().splitlines()
     assert line.startswith(f"relink: error: --foxglove 127.0.0.1:{port}: cannot serve there: ")
     assert "Address already in use" in line
+
+
+def test_the_layout_picture_is_drawn_from_the_scene_channels(tmp_path, trial):
+    from deploy.foxglove_layout import draw_layout, read_scene
+
+    samples, _, positions = trial
+    rec = tmp_path / "r.mcap"
+    recorder = Recorder(rec)
+    for i, (key, payload) in enumerate(samples):
+        recorder.write(key, payload, T0 + i * 1000)
+    recorder.close()
+    scene = read_scene(rec)
+    last = [
+        (e.spheres[0].pose.position.x, e.spheres[0].pose.position.y)
+        for e in scene.latest[TOPICS["agents"]].entities
+    ]
+    assert last == [tuple(p) for p in positions[-1]]
+    assert scene.logs[-1].message.startswith("trial over:")
+    out = draw_layout(rec, tmp_path / "layout.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_shipped_layout_shows_the_scene_topics_on_the_map_frame():
+    layout = json.loads((ROOT / "docs" / "foxglove-layout.json").read_text())
+    (three_d,) = [v for k, v in layout["configById"].items() if k.startswith("3D!")]
+    (logs,) = [v for k, v in layout["configById"].items() if k.startswith("RosOut!")]
+    assert three_d["followTf"] == "map" and logs["topicToRender"] == TOPICS["log"]
+    assert set(three_d["topics"]) == {t for w, t in TOPICS.items() if w != "log"}
