@@ -412,3 +412,23 @@ def test_the_shipped_layout_shows_the_scene_topics_on_the_map_frame():
     (logs,) = [v for k, v in layout["configById"].items() if k.startswith("RosOut!")]
     assert three_d["followTf"] == "map" and logs["topicToRender"] == TOPICS["log"]
     assert set(three_d["topics"]) == {t for w, t in TOPICS.items() if w != "log"}
+
+
+def test_the_server_speaks_the_sdk_subprotocol_only():
+    """What docs/foxglove.md tells users of older clients."""
+    import websockets
+
+    server = LiveScene("127.0.0.1", 0)
+
+    async def offer(protocol: str) -> str:
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{server.port}", subprotocols=[protocol]) as ws:
+                return ws.subprotocol
+        except websockets.InvalidStatus as exc:
+            return f"HTTP {exc.response.status_code}"
+
+    try:
+        assert asyncio.run(offer("foxglove.sdk.v1")) == "foxglove.sdk.v1"
+        assert asyncio.run(offer("foxglove.websocket.v1")) == "HTTP 400"
+    finally:
+        server.close()
