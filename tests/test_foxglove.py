@@ -261,6 +261,8 @@ def _ws_frames(port: int, feed, seconds: float = 8.0) -> tuple[list[dict], list[
                     if feeder is not None and not feeder.is_alive():
                         break
                     continue
+                except websockets.ConnectionClosed:  # the monitor stops its server at the trial's end
+                    break
                 if isinstance(msg, str):
                     op = json.loads(msg)
                     if op["op"] == "advertise":
@@ -432,3 +434,48 @@ def test_the_server_speaks_the_sdk_subprotocol_only():
         assert asyncio.run(offer("foxglove.websocket.v1")) == "HTTP 400"
     finally:
         server.close()
+
+
+@pytest.mark.e2e
+def test_monitor_foxglove_serves_what_it_hears_on_the_bus(trial, tmp_path):
+    """The monitor itself: a router session in this process serves the mission and map and
+    publishes the trial; `run_monitor --foxglove` (a thread) feeds a websocket client."""
+    from deploy.monitor import run_monitor
+    from protocol.transport.bus import Bus
+    from protocol.transport.session import free_loopback_endpoint
+
+    samples, truth, positions = trial
+    ep = free_loopback_endpoint()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with Bus("test-router", mode="router", listen=[ep]) as router:
+        served = dict(samples[:2])
+        for key, payload in served.items():
+            router.serve(key, lambda payload=payload: payload)
+        rec = tmp_path / "m.mcap"
+        args = ((ep,), KEYS.run)
+        kwargs = {"plain": True, "duration": 30.0, "foxglove": ("127.0.0.1", port), "record": rec}
+        monitor = threading.Thread(target=run_monitor, args=args, kwargs=kwargs)
+        monitor.start()
+        try:
+            for _ in range(100):  # the server is up once the monitor has made it
+                with socket.socket() as probe:
+                    if probe.connect_ex(("127.0.0.1", port)) == 0:
+                        break
+                time.sleep(0.1)
+
+            def feed():
+                time.sleep(3.0)  # the monitor joins the bus after its server is up, then fetches
+                for key, payload in samples[2:]:
+                    router.publish(key, payload)
+                    time.sleep(0.01)
+
+            channels, frames = _ws_frames(port, feed, seconds=20.0)
+        finally:
+            monitor.join(timeout=30)
+    assert not monitor.is_alive()  # it left at the end of the trial
+    topic_of = {c["id"]: c["topic"] for c in channels}
+    seen = [topic_of[sub] for sub, _ in frames]
+    assert seen.count(TOPICS["agents"]) == len(positions) and TOPICS["map"] in seen
+    assert (read_recording(rec).positions == positions).all()
