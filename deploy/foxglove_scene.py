@@ -288,7 +288,10 @@ def tf_message(poses: dict[int, tuple[float, float]], heading: dict[int, float],
 def _plan_in(frame: Frame) -> GroupPlan | None:
     """The plan a radio frame carries (a Packet's `plan`), validated on its own: the rest of
     the packet is the agents' business."""
-    body = msgpack.unpackb(frame.payload, raw=False, strict_map_key=False)
+    try:
+        body = msgpack.unpackb(frame.payload, raw=False, strict_map_key=False)
+    except Exception as exc:  # msgpack raises several unrelated types
+        raise DecodeError("undecodable", type(exc).__name__) from None
     raw = body.get("plan") if isinstance(body, dict) else None
     return None if raw is None else GroupPlan.model_validate(raw)
 
@@ -304,7 +307,6 @@ class Scene:
     mission: Mission | None = None
     grid: OccupancyGrid | None = None
     map_version: int = -1
-    k: int = -1
     poses: dict[int, tuple[float, float]] = field(default_factory=dict)
     heading: dict[int, float] = field(default_factory=dict)
     status: dict[int, str] = field(default_factory=dict)
@@ -314,7 +316,8 @@ class Scene:
     mode: dict[int, str] = field(default_factory=dict)  # each agent's mode, from its telemetry
     lost: set[int] = field(default_factory=set)
     stalled: set[int] = field(default_factory=set)
-    bad: int = 0
+    bad: int = 0  # samples dropped because they did not decode
+    bad_keys: set[str] = field(default_factory=set)
 
     def take(self, key: str, payload: bytes, time_ns: int) -> Out:
         keys, node = self.keys, self.keys.node_of(key)
@@ -340,8 +343,12 @@ class Scene:
                 self.mode[tel.agent] = tel.mode
             elif key == keys.end():
                 return self._end(decode(payload, TrialEnd), time_ns)
-        except (DecodeError, ValidationError, ValueError, TypeError, KeyError, msgpack.ExtraData):
+        except (DecodeError, ValidationError, ValueError, TypeError, KeyError) as exc:
             self.bad += 1
+            if key not in self.bad_keys:  # said once a key, as the nodes log a bad source once
+                self.bad_keys.add(key)
+                msg = f"dropping samples on {key} that do not decode ({exc}); counted, not shown"
+                return [(TOPICS["log"], log(LogLevel.Warning, msg[:200], time_ns, "monitor"))]
         return []
 
     def refresh(self, time_ns: int) -> Out:
@@ -381,7 +388,7 @@ class Scene:
             old = self.poses.get(a)
             if old is not None and (x, y) != old:  # the world's heading: the direction of the last move
                 self.heading[a] = math.atan2(y - old[1], x - old[0])
-        self.poses, self.k = poses, s.k
+        self.poses = poses
         self.status = {int(a): st for a, st in s.status.items()}
         group = self._groups()
         out: Out = [

@@ -215,9 +215,13 @@ def test_bad_payloads_are_counted_and_change_nothing():
         (KEYS.radio_tx(0), encode(Frame(src=0, seq=0, k=0, payload=b"\x81\xa4plan\x01"))),
         (KEYS.mission(), b"garbage"),
     ]
-    for key, payload in bad:
-        assert scene.take(key, payload, T0) == []
+    said = [scene.take(key, payload, T0) for key, payload in bad]
     assert scene.bad == len(bad) and scene.poses == {0: (1.0, 2.0)} and scene.plans == {}
+    assert [len(out) for out in said] == [1, 1, 1, 0, 1]  # one log line a key, the first time
+    assert all(
+        topic == TOPICS["log"] and "do not decode" in wire(m).message for out in said for topic, m in out
+    )
+    assert scene.take(KEYS.state(), b"\xc1", T0) == [] and scene.bad == len(bad) + 1
 
 
 # -- a short in-process trial, as the bus carries it -----------------------------------
