@@ -415,6 +415,10 @@ def cmd_monitor(args) -> int:
     from deploy.monitor import run_monitor
 
     record = Path(args.record) if args.record else None
+    if args.foxglove is not None:
+        from deploy.foxglove_live import parse_address
+
+        args.foxglove = parse_address(args.foxglove)
     return run_monitor(
         _connect(args),
         args.run,
@@ -423,6 +427,7 @@ def cmd_monitor(args) -> int:
         duration=args.duration,
         credentials=_credentials(args),
         tls=_tls(args),
+        foxglove=args.foxglove,
     )
 
 
@@ -483,7 +488,13 @@ def cmd_scenario_export(args) -> int:
 def cmd_plot(args) -> int:
     from deploy.report import plot_run_dir, plot_seed
 
-    if args.from_:
+    if args.foxglove_layout:
+        from deploy.foxglove_layout import draw_layout
+
+        if not args.from_:
+            raise UserError("plot --foxglove-layout: give the recording with --from FILE.mcap")
+        out = draw_layout(Path(args.from_), Path(args.foxglove_layout))
+    elif args.from_:
         from deploy.recording import plot_recording
 
         out = plot_recording(Path(args.from_), Path(args.out) if args.out else None)
@@ -670,6 +681,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
     p.add_argument("--plain", action="store_true", help="one line per tick instead of the live view")
     p.add_argument("--duration", type=float, metavar="S", help="detach after S seconds")
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="HOST:PORT",
+        help="serve the live scene to the Foxglove app (default 127.0.0.1:8765; docs/foxglove.md)",
+    )
     p.set_defaults(func=cmd_monitor)
 
     p = sub.add_parser("ros2-bridge", help="publish a running trial to ROS 2 over rmw_zenoh (no ROS needed)")
@@ -727,6 +745,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run", metavar="DIR", help="draw a run written by `relink run --out DIR`")
     p.add_argument("--from", dest="from_", metavar="FILE.mcap", help="draw a trial from a recording")
     p.add_argument("--out", metavar="FILE.png")
+    p.add_argument(
+        "--foxglove-layout",
+        metavar="FILE.png",
+        help="with --from: draw the recording's Foxglove scene and log",
+    )
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("bench", help="benchmarks")
