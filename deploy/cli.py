@@ -257,8 +257,11 @@ def cmd_router(args) -> int:
     from deploy.router import run_router
     from protocol.transport.security import Tls
 
-    tls = Tls(cert=args.tls_cert, key=args.tls_key) if args.tls_cert or args.tls_key else None
-    return run_router(args.listen, users_file=args.users, acl_file=args.acl, tls=tls)
+    tls = Tls(cert=args.tls_cert, key=args.tls_key, ca=args.tls_ca) if args.tls_cert or args.tls_key else None
+    return run_router(
+        args.listen, users_file=args.users, acl_file=args.acl, tls=tls,
+        connect=args.connect or (), credentials=_credentials(args),
+    )  # fmt: skip
 
 
 def _config_file(path: str) -> RunConfig:
@@ -640,6 +643,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help=f"endpoint (default {DEFAULT_ENDPOINT})")
     p.add_argument("--users", metavar="FILE", help="USER:PASSWORD lines: authenticate every session")
     p.add_argument("--acl", metavar="FILE.json", help="Zenoh access_control block to enforce")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="another router to link with (a run across hosts: one router a host)")  # fmt: skip
+    p.add_argument("--credentials", metavar="FILE", help="its USER:PASSWORD for the router it links with")
+    p.add_argument("--tls-ca", metavar="FILE.pem", help="CA of the other router's TLS certificate")
     _add_tls_server_args(p)
     p.set_defaults(func=cmd_router)
 

@@ -7,10 +7,11 @@ import json
 import os
 import signal
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 
 from protocol.transport.bus import SUPERVISED_ENV
-from protocol.transport.security import Tls
+from protocol.transport.security import Credentials, Tls
 from protocol.transport.session import SessionError, ensure_listenable, open_session
 
 
@@ -27,8 +28,15 @@ def _acl(path: str) -> dict:
 
 
 def run_router(
-    listen: str, users_file: str | None = None, acl_file: str | None = None, tls: Tls | None = None
+    listen: str,
+    users_file: str | None = None,
+    acl_file: str | None = None,
+    tls: Tls | None = None,
+    connect: Sequence[str] = (),
+    credentials: Credentials | None = None,
 ) -> int:
+    """Serve `listen`; with `connect`, link with the routers there (Zenoh routes between them),
+    authenticating as `credentials` (the run's `router` user) where they check users."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -36,9 +44,12 @@ def run_router(
     if users_file and not os.access(users_file, os.R_OK):
         raise SessionError(f"--users {users_file}: cannot read the user list")
     ensure_listenable(listen)
-    session = open_session("router", listen=[listen], users_file=users_file, acl=acl, tls=tls)
+    session = open_session(
+        "router", connect, [listen], users_file=users_file, acl=acl, tls=tls, credentials=credentials
+    )
     how = "authenticated, access-controlled" if acl else ("authenticated" if users_file else "open")
-    print(f"relink router: listening on {listen} ({how})", flush=True)
+    linked = f", linked to {', '.join(connect)}" if connect else ""
+    print(f"relink router: listening on {listen} ({how}){linked}", flush=True)
     launcher = os.environ.get(SUPERVISED_ENV)
     parent = os.getppid()
     try:

@@ -32,7 +32,7 @@ def test_secrets_are_private_to_their_owner(tmp_path):
     assert files == sorted(
         [ACL_FILE, USERS_FILE]
         + [f"{u}.cred" for u in ("agent0", "agent1", "agent2", "base", "radio", "world")]
-        + ["operator.cred", "monitor.cred"]
+        + ["operator.cred", "monitor.cred", "router.cred"]
     )
     assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in d.iterdir())
     users = dict(line.split(":", 1) for line in (d / USERS_FILE).read_text().split())
@@ -65,7 +65,7 @@ def test_the_acl_denies_by_default_and_names_every_role():
     acl = access_control("r", 2)
     assert acl["enabled"] and acl["default_permission"] == "deny"
     subjects = {s["id"] for s in acl["subjects"]}
-    assert subjects == {"agent0", "agent1", "base", "radio", "world", "operator", "monitor"}
+    assert subjects == {"agent0", "agent1", "base", "radio", "world", "operator", "monitor", "router"}
     by_id = {r["id"]: r for r in acl["rules"]}
     assert by_id["agent0-publish"]["key_exprs"] == [
         "relink/r/radio/tx/0",

@@ -12,6 +12,7 @@ query and declare tokens only on the keys of its part in the lockstep. Default: 
 | world     | sim/** (all but the commands)              | sim/cmd/*, ctl/**                      |
 | operator  | ctl/**                                     | everything                             |
 | monitor   | nothing                                    | everything                             |
+| router    | everything (a router linked with another)  | everything                             |
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ class Tls:
         if mode == "router":
             if self.cert is None:
                 raise SecurityError("TLS: the router needs its certificate and key (--tls-cert, --tls-key)")
-            return {"listen_certificate": self.cert, "listen_private_key": self.key}
+            conf = {"listen_certificate": self.cert, "listen_private_key": self.key}
+            return conf | ({"root_ca_certificate": self.ca} if self.ca else {})  # to link with another
         if self.ca is None:
             raise SecurityError("TLS: a client needs the CA that signed the router's certificate (--tls-ca)")
         return {"root_ca_certificate": self.ca}
@@ -119,6 +121,10 @@ def grants(n_agents: int) -> dict[str, Grant]:
         publish=("ctl/**",), subscribe=("**",), query=("sim/mission", "sim/map"), watch=("alive/**",)
     )
     out["monitor"] = Grant(subscribe=("**",), query=("sim/mission", "sim/map"), watch=("alive/**",))
+    # a router linked with another (a run across hosts) carries every role's traffic: what each
+    # may say was checked where it joined the bus
+    every = ("**",)
+    out["router"] = Grant(every, every, every, every, token=("alive/**",), watch=("alive/**",))
     return out
 
 
