@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from protocol.transport.bus import SUPERVISED_ENV
-from protocol.transport.security import Credentials, Tls
+from protocol.transport.security import Credentials, Tls, linked_routers
 from protocol.transport.session import SessionError, ensure_listenable, open_session
 
 
@@ -25,6 +25,16 @@ def _acl(path: str) -> dict:
     if not isinstance(acl, dict):
         raise SessionError(f"--acl {path}: expected a JSON object (a Zenoh access_control block)")
     return acl
+
+
+def _zids_at(connect: Sequence[str], credentials: Credentials | None, tls: Tls | None) -> list[str]:
+    """The ids of the routers at `connect`, asked over an authenticated client session: the
+    access control of this router must know them, for a link it opens carries no user."""
+    session = open_session("client", connect, credentials=credentials, tls=tls, timeout=30.0)
+    try:
+        return [str(z) for z in session.info.routers_zid()]
+    finally:
+        session.close()
 
 
 def run_router(
@@ -44,6 +54,8 @@ def run_router(
     if users_file and not os.access(users_file, os.R_OK):
         raise SessionError(f"--users {users_file}: cannot read the user list")
     ensure_listenable(listen)
+    if acl is not None and connect:
+        acl = linked_routers(acl, _zids_at(connect, credentials, tls))
     session = open_session(
         "router", connect, [listen], users_file=users_file, acl=acl, tls=tls, credentials=credentials
     )

@@ -25,11 +25,13 @@ def relink(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
     )
 
 
-def start(*args: str, new_session: bool = False) -> subprocess.Popen:
+def start(*args: str, new_session: bool = False, netns: str | None = None) -> subprocess.Popen:
     """`relink ARGS` started from the repository's root, its output piped as text; with
-    `new_session` it leads a process group of its own (to signal it and its children at once)."""
+    `new_session` it leads a process group of its own (to signal it and its children at once);
+    with `netns` it runs in that network namespace (a host of its own)."""
+    inside = ["ip", "netns", "exec", netns] if netns else []
     return subprocess.Popen(
-        [sys.executable, "-m", "deploy.cli", *args],
+        [*inside, sys.executable, "-m", "deploy.cli", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

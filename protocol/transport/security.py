@@ -179,6 +179,17 @@ def access_control(run: str, n_agents: int) -> dict:
     }
 
 
+def linked_routers(acl: dict, zids: list[str]) -> dict:
+    """`acl` with the `router` role granted to the routers of these ids as well: a router that
+    links with another opens that link itself, so the other shows no user name on it."""
+    out = json.loads(json.dumps(acl))
+    out["subjects"].append({"id": "linked-routers", "zids": list(zids)})
+    for policy in out["policies"]:
+        if "router" in policy["subjects"]:
+            policy["subjects"].append("linked-routers")
+    return out
+
+
 def _private(path: Path, text: str) -> None:
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, stat.S_IRUSR | stat.S_IWUSR)
     with os.fdopen(fd, "w") as fh:
