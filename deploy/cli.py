@@ -8,7 +8,15 @@ import os
 import sys
 from pathlib import Path
 
-from protocol.config import DEFAULT_FIELDS, FIELD_BACKENDS, STRATEGIES, RadioConfig, RunConfig, TeamConfig
+from protocol.config import (
+    DEFAULT_FIELDS,
+    FIELD_BACKENDS,
+    STRATEGIES,
+    RadioConfig,
+    RunConfig,
+    TeamConfig,
+    TrialConfig,
+)
 from protocol.transport.session import DEFAULT_ENDPOINT
 
 EXIT_USAGE = 2
@@ -67,6 +75,7 @@ def _config(args) -> RunConfig:
         base=base,
         goal=goal,
         team=team,
+        trial=TrialConfig(profile=getattr(args, "profile", "default")),
         cycle_fix=not getattr(args, "no_cycle_fix", False),
         fields=getattr(args, "fields", DEFAULT_FIELDS),
         radio=RadioConfig(
@@ -104,6 +113,12 @@ def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--base", type=float, nargs=2, metavar=("X", "Y"), help="base station (m)")
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="team goal (m)")
     p.add_argument("--time-limit", type=float, metavar="S", help="end the trial as a timeout after S s (600)")
+    p.add_argument(
+        "--profile",
+        choices=("default", "paper"),
+        default="default",
+        help="trials: changes anywhere (default), or on the routes a chain takes (paper: as hard as its)",
+    )
     p.add_argument(
         "--no-cycle-fix",
         action="store_true",

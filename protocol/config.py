@@ -38,6 +38,9 @@ class TrialConfig(_Strict):
     obstacle_max: float = Field(4.0, gt=0, description="largest obstacle side, m")
     clearance: float = Field(3.0, ge=0, description="obstacles keep this far from base, goal, robots, m")
     placement: Literal["deployment", "uniform"] = "deployment"
+    # "paper": the closures and obstacles fall on the routes a chain takes (the paper's share of
+    # unsolvable trials); "default": anywhere
+    profile: Literal["default", "paper"] = "default"
 
     @model_validator(mode="after")
     def _sizes(self) -> TrialConfig:
