@@ -290,12 +290,21 @@ def _solvable_or_none(config: RunConfig) -> bool | None:
         return None
 
 
-def _quiet_worker() -> None:
+def _quiet_worker(parent: int) -> None:
     """Workers ignore Ctrl-C: the parent alone handles it (and ends them), so one interrupt gives one
-    message instead of a traceback per worker."""
+    message instead of a traceback per worker. A worker whose parent is gone (killed) ends too:
+    nothing else would, and it would run its trials out for nobody."""
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def orphaned() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=orphaned, name="parent watch", daemon=True).start()
 
 
 class BenchProgress:
@@ -392,7 +401,9 @@ def run_bench(
     dump = base.model_dump()
     ctx = multiprocessing.get_context("spawn")
     n_workers = max(1, min(jobs, len(tasks)))
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_quiet_worker) as pool:
+    with ProcessPoolExecutor(
+        max_workers=n_workers, mp_context=ctx, initializer=_quiet_worker, initargs=(os.getpid(),)
+    ) as pool:
         futures: dict[Future, tuple[int, str]] = {
             pool.submit(worker, RunConfig(**{**dump, "seed": seed, "strategy": s})): (seed, s)
             for seed, s in tasks

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
+import time
+from pathlib import Path
 
 import pytest
-from procs import relink
+from procs import relink, start
 
 from deploy.bench import (
     COLUMNS,
@@ -268,3 +271,38 @@ def test_the_suite_pools_every_maps_trials_and_keeps_their_seeds_apart(monkeypat
     table = deploy.bench.maps_table_text(suite).splitlines()
     assert table[1].split() == ["wing", "1/1", "1/1", "1/1", "2.00", "1.50", "-", "-"]
     assert table[3].split()[:2] == ["suite", "2/3"] and table[3].split()[-2:] == ["1/1", "1/1"]
+
+
+@pytest.mark.e2e
+def test_a_killed_bench_leaves_no_worker_running(tmp_path):
+    """SIGTERM to `relink bench paper` while its workers run trials: they end within seconds
+    instead of running their trials out for nobody."""
+    run = start("bench", "paper", "--trials", "6", "--jobs", "2", "--out", str(tmp_path / "b"))
+    try:
+        deadline, workers = time.monotonic() + 60, []
+        while len(workers) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+            workers = [
+                p for p in _children(run.pid) if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()
+            ]
+        assert len(workers) == 2, "the workers never started"
+        run.send_signal(signal.SIGTERM)
+        run.communicate(timeout=30)
+        deadline = time.monotonic() + 10
+        while any(Path(f"/proc/{p}").exists() for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [p for p in workers if Path(f"/proc/{p}").exists()]
+    finally:
+        if run.poll() is None:
+            run.kill()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+        except OSError:
+            continue
+    return out
