@@ -5,7 +5,7 @@ nothing left behind.
 
 Phase 1 starts one secured `relink router` and runs `--trials` trials through it, one after
 the other (`relink run --connect`, seeds 0, 1, ...); it samples the router's resident memory
-and open file descriptors after the first trial and after the last. Phase 2 starts
+and open file descriptors after the first trial and every tenth. Phase 2 starts
 `--parallel` runs at once, each with a router of its own on a free port and its own `--run`
 id. Before and after, it counts relink processes, listening TCP ports, its own file
 descriptors and the launcher's temporary directories: a leak is any count that grew.
@@ -105,16 +105,16 @@ def back_to_back(args, secrets: Path) -> dict:
             failures += not ok
             if not ok:
                 print(f"trial {seed}: exit {run.returncode}: {run.stderr.strip()[-300:]}", file=sys.stderr)
-            if seed in (0, args.trials - 1):
+            if seed == 0 or (seed + 1) % 10 == 0 or seed == args.trials - 1:
                 samples.append((rss_mb(router.pid), fds(router.pid)))
             print(f"\rback to back: {seed + 1}/{args.trials}, {failures} failed", end="", file=sys.stderr)
         print(file=sys.stderr)
     finally:
         router.terminate()
         router.wait(timeout=10)
-    (rss0, fd0), (rss1, fd1) = samples[0], samples[-1]
-    return {"trials": args.trials, "failures": failures, "router_rss_mb": [round(rss0, 1), round(rss1, 1)],
-            "router_fds": [fd0, fd1]}  # fmt: skip
+    return {"trials": args.trials, "failures": failures,
+            "router_rss_mb": [round(rss, 1) for rss, _ in samples],  # after trial 1, 10, 20, ...
+            "router_fds": [n for _, n in samples]}  # fmt: skip
 
 
 def at_once(args) -> dict:

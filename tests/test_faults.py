@@ -26,11 +26,13 @@ def test_a_timeline_loads_in_time_order(tmp_path):
         "  - {t: 30, kind: agent-freeze, agent: 2, seconds: 5}\n"
         "  - {t: 31, kind: partition, sides: [[0, 1, -1], [2, 3]]}\n"
         "  - {t: 40, kind: radio-clear}\n"
+        "  - {t: 45, kind: router-restart}\n"
     )
     tl = load_timeline(f)
-    assert [t for t, _ in tl] == [5, 20, 25, 30, 31, 40]
+    assert [t for t, _ in tl] == [5, 20, 25, 30, 31, 40, 45]
+    assert tl[-1][1].kind == "router-restart"
     assert tl[0][1].door == "d12" and tl[1][1].p == 0.3 and tl[3][1].seconds == 5
-    assert due(tl, 0, 4.9) == 0 and due(tl, 0, 20.0) == 2 and due(tl, 2, 100) == 6
+    assert due(tl, 0, 4.9) == 0 and due(tl, 0, 20.0) == 2 and due(tl, 2, 100) == 7
 
 
 @pytest.mark.parametrize(

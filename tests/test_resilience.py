@@ -394,3 +394,24 @@ def test_a_bus_that_does_not_come_back_ends_the_run_with_one_line_and_nothing_le
     assert run_out == ""
     assert took < 30, took  # three restarts of a second or so each, then the stop
     assert _gone(ep, 5) == []
+
+
+def test_a_timeline_kills_an_agent_before_it_is_up_and_restarts_the_router_mid_trial(tmp_path):
+    """`{t: 0, kind: agent-kill}` is a robot lost before the start, `router-restart` the run's
+    router killed and started again: the trial ends with a result that records both, and the
+    launcher's restart of its router."""
+    timeline = tmp_path / "faults.yaml"
+    timeline.write_text("faults:\n  - {t: 0, kind: agent-kill, agent: 3}\n  - {t: 4, kind: router-restart}\n")
+    ep = free_endpoint()
+    trial = ["--seed", "8", "--strategy", "pred", "--faults", str(timeline), "--json"]
+    run = start("run", *trial, "--listen", ep)
+    run_out, run_err = run.communicate(timeout=240)
+    assert run.returncode == 0, run_err
+    assert "agent-3 was killed by signal 9; the trial goes on without it" in run_err
+    assert "the router was killed by signal 9; restarting it" in run_err
+    result = json.loads(run_out)
+    kinds = [f["kind"] for f in result["faults"]]
+    assert kinds[:3] == ["agent-kill", "agent-dead", "radio-off"] and result["faults"][0]["k"] == 0
+    assert kinds[3:] == ["router-restart", "bus-back"]
+    assert result["status"] == "success" and 3 not in [link["agent"] for link in result["chain"]]
+    assert _gone(ep, 10) == []
