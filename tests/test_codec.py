@@ -27,6 +27,7 @@ from protocol.messages import (
     Message,
     Observation,
     Packet,
+    Resync,
     RxBatch,
     Stop,
     Telemetry,
@@ -193,6 +194,7 @@ STRATEGIES: dict[type[Message], st.SearchStrategy] = {
         step_ms=NONNEG,
     ),
     Stop: st.builds(Stop, reason=st.text(max_size=200)),
+    Resync: st.builds(Resync, k=st.integers(0, 2**63 - 1)),
     Heartbeat: st.builds(Heartbeat, node=NODE, k=st.integers(-1, 2**63 - 1), busy_s=NONNEG),
 }
 ANY_MESSAGE = st.one_of(*STRATEGIES.values())
@@ -289,6 +291,7 @@ SAMPLES: dict[type[Message], Message] = {
         k=3, agent=0, x=1.0, y=2.0, waypoint=(3.0, 4.0), status="active", mode="chain", step_ms=2.5
     ),
     Stop: Stop(reason="enough"),
+    Resync: Resync(k=41),
     Heartbeat: Heartbeat(node=2, k=7, busy_s=0.3),
 }
 
