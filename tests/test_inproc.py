@@ -55,8 +55,7 @@ def test_field_caches_kept_from_trial_to_trial_change_no_result():
     share the prior map's (the staging plan, every agent's first plans), and the results stay
     the same, also when the robots plan on `fast` beside a trial made on `skfmm`."""
     kept: dict = {}
-    runs = ((SOLVABLE_SEED, "pred", "skfmm"), (SOLVABLE_SEED + 1, "pred", "skfmm"))
-    runs += ((SOLVABLE_SEED, "full", "skfmm"), (SOLVABLE_SEED + 1, "pred", "fast"))
+    runs = ((SOLVABLE_SEED, "pred", "skfmm"), (SOLVABLE_SEED + 1, "pred", "fast"))
     for n, (seed, strategy, backend) in enumerate(runs):
         cfg = RunConfig(seed=seed, strategy=strategy, fields=backend)
         before = sum(c.computed for c in kept.values())

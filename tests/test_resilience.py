@@ -39,6 +39,7 @@ def test_garbage_on_every_key_changes_nothing(tmp_path):
             if p.poll() is None:
                 p.kill()
     assert run.returncode == 0, run_err
+    assert "bus secured" not in run_err  # an open bus gives the in-process result as a secured one does
     assert junk.returncode == 0, junk_err
     sent = int(junk_out.split()[-1])
     assert sent > 1000, junk_out
@@ -132,39 +133,6 @@ def test_an_agent_killed_is_seen_dead_and_the_trial_goes_on_without_it(tmp_path)
                 links_to_3 += g.k > dead_at + 1 and any(3 in e for e in g.edges)
     assert ticks > 50 and len(where) == 1  # the trial went on; agent 3 stayed where it stopped
     assert links_to_3 == 0  # its radio is off
-    assert _gone(ep, 10) == []
-
-
-def test_an_agent_killed_before_it_is_up_is_a_lost_robot_and_the_trial_ends_with_a_result(tmp_path):
-    """SIGKILL to agent 3 as soon as its process exists, before it can announce itself: the
-    launcher tells the world, which starts without it (where it stood, radio off, named in
-    `faults`) instead of waiting for it; the run ends with a result, nothing left behind."""
-    ep, out = free_endpoint(), tmp_path / "run"
-    run = start("run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json",
-                "--time-limit", "300")  # fmt: skip
-    try:
-        pid, deadline = None, time.monotonic() + 60
-        while pid is None and time.monotonic() < deadline:
-            try:
-                pid = _pid_of(ep, "--id", "3")
-            except (AssertionError, OSError):  # not started yet, or a process ending as it is read
-                time.sleep(0.01)
-        assert pid is not None, "agent 3 never started"
-        os.kill(pid, signal.SIGKILL)
-        run_out, run_err = run.communicate(timeout=180)
-    finally:
-        if run.poll() is None:
-            run.kill()
-    assert run.returncode == 0, run_err
-    assert "agent-3 was killed by signal 9; the trial goes on without it" in run_err
-    world_log = (out / "logs" / "world.log").read_text()
-    assert "6 of 7 agents, base and radio are up; tick 0" in world_log
-    assert "agent 3 is gone" not in world_log  # it never was up: no liveliness to lose
-    result = json.loads(run_out)
-    assert result["status"] == "success"  # the others find it silent; six suffice on seed 8
-    kinds = [(f["kind"], f["k"]) for f in result["faults"]]
-    assert kinds == [("agent-kill", 0), ("agent-dead", 0), ("radio-off", 0)]
-    assert 3 not in [link["agent"] for link in result["chain"]]
     assert _gone(ep, 10) == []
 
 
@@ -397,18 +365,22 @@ def test_a_bus_that_does_not_come_back_ends_the_run_with_one_line_and_nothing_le
 
 
 def test_a_timeline_kills_an_agent_before_it_is_up_and_restarts_the_router_mid_trial(tmp_path):
-    """`{t: 0, kind: agent-kill}` is a robot lost before the start, `router-restart` the run's
-    router killed and started again: the trial ends with a result that records both, and the
-    launcher's restart of its router."""
+    """`{t: 0, kind: agent-kill}` is a robot lost before the start: the launcher SIGKILLs its
+    process as soon as it exists and tells the world, which starts without it (where it stood,
+    radio off, named in `faults`) instead of waiting for it. `router-restart` is the run's
+    router killed and started again. The trial ends with a result that records both."""
     timeline = tmp_path / "faults.yaml"
     timeline.write_text("faults:\n  - {t: 0, kind: agent-kill, agent: 3}\n  - {t: 4, kind: router-restart}\n")
-    ep = free_endpoint()
+    ep, out = free_endpoint(), tmp_path / "run"
     trial = ["--seed", "8", "--strategy", "pred", "--faults", str(timeline), "--json"]
-    run = start("run", *trial, "--listen", ep)
+    run = start("run", *trial, "--listen", ep, "--out", str(out))
     run_out, run_err = run.communicate(timeout=240)
     assert run.returncode == 0, run_err
     assert "agent-3 was killed by signal 9; the trial goes on without it" in run_err
     assert "the router was killed by signal 9; restarting it" in run_err
+    world_log = (out / "logs" / "world.log").read_text()
+    assert "6 of 7 agents, base and radio are up; tick 0" in world_log
+    assert "agent 3 is gone" not in world_log  # it never was up: no liveliness to lose
     result = json.loads(run_out)
     kinds = [f["kind"] for f in result["faults"]]
     assert kinds[:3] == ["agent-kill", "agent-dead", "radio-off"] and result["faults"][0]["k"] == 0

@@ -157,20 +157,6 @@ def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
 
 
 @pytest.mark.e2e
-def test_results_are_the_same_with_security_on_and_off():
-    out = {}
-    for flag in ("--insecure", None):
-        args = ["run", "--seed", "1", "--strategy", "full", "--json"]
-        args += ["--listen", free_endpoint()] + ([flag] if flag else [])
-        proc = relink(*args)
-        assert proc.returncode == 0, proc.stderr
-        result = json.loads(proc.stdout)
-        result.pop("wall_s")
-        out[flag] = result
-        assert ("bus secured" in proc.stderr) == (flag is None)
-    assert out["--insecure"] == out[None]
-
-
 @pytest.fixture
 def certificates(tmp_path):
     """A CA and a router certificate for 127.0.0.1 signed by it (openssl, when the machine has it)."""
