@@ -173,12 +173,13 @@ def _terminated(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
-def log_tail(path: Path, lines: int = 6) -> str:
+def last_words(path: Path) -> str:
+    """The last line of a child's log (what it said as it ended), or "" for an empty one."""
     try:
         text = path.read_text(errors="replace").strip().splitlines()
     except OSError:
         return ""
-    return "\n".join("    " + line for line in text[-lines:])
+    return text[-1].strip() if text else ""
 
 
 def launch(
@@ -288,7 +289,7 @@ def _launcher_bus(
     except SessionError as exc:
         dead = sup.failed()
         if dead is not None and dead.name == "router":
-            raise LaunchError(f"the router could not listen on {ep}:\n{log_tail(dead.log)}") from None
+            raise LaunchError(f"the router could not listen on {ep}: {last_words(dead.log)}") from None
         raise LaunchError(str(exc)) from None
     if options.record is not None:
         bus.subscribe(keys.all(), "any")
@@ -376,10 +377,11 @@ def _supervise(
                     if d.key == keys.end() and (end := bus.decode(d, TrialEnd)) is not None:
                         return end.result
                     d = bus.recv(timeout=0.1)
-                how = f"{dead.name} {ended(dead)} before the trial ended (logs in {sup.log_dir})"
-                if dead.restarts:  # one that could not be started again: its last word says why
-                    raise LaunchError(f"the {how}, {dead.restarts} restarts: {log_tail(dead.log, 1).strip()}")
-                raise LaunchError(f"{how}:\n{log_tail(dead.log)}")
+                again = f" ({dead.restarts} restarts)" if dead.restarts else ""
+                said = last_words(dead.log) or "(nothing in its log)"
+                raise LaunchError(
+                    f"{dead.name} {ended(dead)}{again} before the trial ended: {said} (its log: {dead.log})"
+                )
     finally:
         if recorder is not None:
             recorder.close()

@@ -184,6 +184,7 @@ def test_the_world_dying_ends_the_run_and_everyone_exits_on_their_own(tmp_path):
     assert left == []
     assert run.returncode == 2
     assert "world was killed by signal 9 before the trial ended" in err
+    assert [line for line in err.splitlines() if line.startswith("relink: error")] == err.splitlines()[-1:]
     assert "Traceback" not in err
     for name in ("radio", "base", "agent-0", "agent-6"):
         assert "the world process is gone" in (out / "logs" / f"{name}.log").read_text(), name
