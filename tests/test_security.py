@@ -156,7 +156,6 @@ def test_an_agent_cannot_listen_to_another_agents_radio(secured_router):
     assert got == [keys.radio_rx(0)] * 3
 
 
-@pytest.mark.e2e
 @pytest.fixture
 def certificates(tmp_path):
     """A CA and a router certificate for 127.0.0.1 signed by it (openssl, when the machine has it)."""
