@@ -15,11 +15,11 @@ from protocol.messages import LinkGraph, MapSnapshot, Tick
 
 
 @pytest.mark.e2e
-@pytest.mark.parametrize(
-    "strategy, seed, loss", [("full", 8, "0"), ("pred", 8, "0"), ("search", 75, "0"), ("pred", 8, "0.3")]
-)
+@pytest.mark.parametrize("strategy, seed, loss", [("search", 75, "0"), ("pred", 8, "0.3")])
 def test_distributed_run_equals_the_in_process_run(strategy, seed, loss, tmp_path):
-    """Also on a lossy radio: both draw the losses from a generator of the trial's seed."""
+    """Also on a lossy radio: both draw the losses from a generator of the trial's seed. (Full
+    and Pred on seed 8 without loss are compared with the in-process run by the garbage test, the
+    router-outage test and the two-host test, each on a distributed run of its own.)"""
     ep = free_endpoint()
     args = ("--seed", str(seed), "--strategy", strategy, "--json", "--loss", loss)
     dist = relink("run", *args, "--listen", ep)
