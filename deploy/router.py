@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -47,9 +47,11 @@ def run_router(
 ) -> int:
     """Serve `listen`; with `connect`, link with the routers there (Zenoh routes between them),
     authenticating as `credentials` (the run's `router` user) where they check users."""
-    stop = threading.Event()
+    # a plain flag: the handler runs in the main thread between bytecodes, and an Event's set()
+    # there can wait for the lock that the same thread's wait() holds (a router that never ends)
+    stopped: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, lambda signum, _frame: stopped.append(signum))
     acl = _acl(acl_file) if acl_file else None
     if users_file and not os.access(users_file, os.R_OK):
         raise SessionError(f"--users {users_file}: cannot read the user list")
@@ -65,7 +67,8 @@ def run_router(
     launcher = os.environ.get(SUPERVISED_ENV)
     parent = os.getppid()
     try:
-        while not stop.wait(1.0):
+        while not stopped:
+            time.sleep(0.2)
             if launcher == str(parent) and os.getppid() != parent:
                 break  # the launcher is gone: nobody else will stop this router
     finally:
