@@ -125,9 +125,8 @@ class RadioNode:
         self.maps[snap.version] = grid_of(snap)
 
     def _ready(self, tick: Tick) -> bool:
-        waited_since = self.waited_since
         if tick.map_version not in self.maps:
-            if waited_since is not None and time.monotonic() - waited_since > 1.0:
+            if self.waited_since is not None and time.monotonic() - self.waited_since > 1.0:
                 data = self.bus.fetch(self.keys.map())
                 if data:
                     try:
@@ -139,7 +138,7 @@ class RadioNode:
             return True
         # the frames of the tick it joined in may have been sent before it listened: wait briefly
         patience = self.options.frame_wait_s if tick.k - 1 > self.joined_k else RESTART_WAIT_S
-        if waited_since is not None and time.monotonic() - waited_since > patience:
+        if self.waited_since is not None and time.monotonic() - self.waited_since > patience:
             log.warning("tick %d: gave up waiting for frames %s", tick.k, dict(tick.frames_sent))
             return True
         return False
