@@ -106,12 +106,16 @@ def _note_doors(config: RunConfig) -> None:
         )
 
 
+def _add_point_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--base", type=float, nargs=2, metavar=("X", "Y"), help="base station (m)")
+    p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="team goal (m)")
+
+
 def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--map", default="office", help="built-in map name, world file or map_server YAML")
     p.add_argument("--agents", type=int, default=None, help="team size (default 7)")
-    p.add_argument("--base", type=float, nargs=2, metavar=("X", "Y"), help="base station (m)")
-    p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="team goal (m)")
+    _add_point_args(p)
     p.add_argument("--time-limit", type=float, metavar="S", help="end the trial as a timeout after S s (600)")
     p.add_argument(
         "--profile",
@@ -473,15 +477,30 @@ def cmd_export(args) -> int:
 
 def cmd_maps(args) -> int:
     from world_sim.maps import BUILTIN_MAPS, SUITE, description, load_map
+    from world_sim.mapserver import FOUND
+    from world_sim.worldfile import door_lines
 
-    for name in args.maps or BUILTIN_MAPS:
-        w = load_map(name)
+    names = args.maps or BUILTIN_MAPS
+    if args.plot and len(names) != 1:
+        raise UserError("maps --plot: name one map")
+    for name in names:
+        w = load_map(name, args.base, args.goal)
         grid, shut = w.prior, sum(not d.open for d in w.doors)
         tag = " (suite)" if name in SUITE else ""
         print(f"{w.name}{tag}: {description(name) or name}")
         size = f"{grid.width:g} m x {grid.height:g} m at {grid.resolution:g} m"
         doors = f"{len(w.doors)} doors ({len(w.doors) - shut} open, {shut} closed)"
+        found = sum(d.name.startswith(FOUND) for d in w.doors)
+        if found:
+            doors += f", {found} of them found in the image"
         print(f"  {size}, base {w.base}, goal {w.goal}, {doors}")
+        if args.doors:
+            print("doors:")
+            print("\n".join(door_lines(w.doors)))
+        if args.plot:
+            from deploy.report import draw_map
+
+            print(f"wrote {draw_map(w, Path(args.plot))}", file=sys.stderr)
     return 0
 
 
@@ -743,6 +762,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "maps", nargs="*", metavar="MAP", help="built-in names or map files (default: every built-in)"
     )
+    p.add_argument(
+        "--doors", action="store_true", help="list the doors, as a world file or a sidecar declares them"
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="draw the map, its doors, base and goal")
+    _add_point_args(p)
     p.set_defaults(func=cmd_maps)
 
     p = sub.add_parser("scenario", help="scenario files")

@@ -113,3 +113,35 @@ def draw(
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+def draw_map(world, out: Path) -> Path:
+    """The prior map with its doors outlined (green open, red closed) and named, base and goal:
+    to check the doorways found in a map_server image before a study runs on it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    g = world.prior
+    ext = (g.origin[0], g.origin[0] + g.width, g.origin[1], g.origin[1] + g.height)
+    fig, ax = plt.subplots(figsize=(7, 7 * g.height / g.width + 0.6), dpi=110)
+    ax.imshow(np.where(g.occupied, 0.15, 1.0), cmap="gray", vmin=0, vmax=1, origin="lower", extent=ext)
+    for d in world.doors:
+        colour = (0.1, 0.6, 0.1) if d.open else (0.85, 0.1, 0.1)
+        x, y, w, h = d.rect
+        ax.add_patch(Rectangle((x, y), w, h, fill=True, alpha=0.6, color=colour, lw=0))
+        ax.annotate(d.name, (x + w / 2, y + h / 2), fontsize=5, ha="center", va="center", color=colour)
+    ax.plot(*world.base, "^", color="navy", ms=10, label="base")
+    ax.plot(*world.goal, "*", color="gold", mec="k", ms=14, label="goal")
+    shut = sum(not d.open for d in world.doors)
+    ax.set_title(f"{world.name}: {len(world.doors)} doors ({len(world.doors) - shut} open, {shut} closed)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

@@ -198,7 +198,34 @@ def test_a_map_server_map_runs_with_base_and_goal_from_the_flags(tmp_path):
     assert json.loads(p.stdout)["status"] == "success"
     assert "has doors for 0 of a trial's 3 closures and 0 of its 5 openings" in p.stderr
     p = relink("run", "--inproc", "--map", str(tmp_path / "room.yaml"))
-    assert p.returncode == 2 and "add `base: [x, y]` (metres) to the YAML or give --base X Y" in p.stderr
+    hint = "add `base: [x, y]` (metres) to the YAML or its sidecar room.relink.yaml, or give --base X Y"
+    assert p.returncode == 2 and hint in p.stderr
+
+
+def test_a_floor_plan_as_a_map_server_map_gives_trials_with_doors(tmp_path):
+    """The office floor as ROS map_server files, as a user would bring it: `relink maps --doors`
+    lists the doorways found, a sidecar closes five of them, and a trial makes all its
+    closures and openings (no note that it drops some)."""
+    from world_sim.maps import load_map
+    from world_sim.mapserver import save_map_server
+
+    path = tmp_path / "floor.yaml"
+    save_map_server(load_map("office"), path)
+    p = relink("maps", str(path), "--doors", "--plot", str(tmp_path / "floor.png"))
+    assert p.returncode == 0, p.stderr
+    assert "27 doors (27 open, 0 closed), 27 of them found in the image" in p.stdout
+    assert "  - {name: doorway-1, rect: [40, 8, 1, 3], open: true}" in p.stdout.splitlines()
+    assert (tmp_path / "floor.png").stat().st_size > 10_000
+    closed = ", ".join(f"doorway-{i}" for i in (1, 5, 12, 16, 20))
+    (tmp_path / "floor.relink.yaml").write_text(f"closed: [{closed}]\n")
+    p = relink("run", "--inproc", "--map", str(path), "--seed", "3", "--strategy", "full", "--json")
+    assert p.returncode == 0, p.stderr
+    result = json.loads(p.stdout)
+    assert result["solvable"] and result["status"] == "success" and "note" not in p.stderr
+    p = relink("scenario", "export", "--map", str(path), "--out", str(tmp_path / "t.npz"))
+    changes = np.load(tmp_path / "t.npz")
+    prior, truth = changes["prior"].astype(bool), changes["truth"].astype(bool)
+    assert p.returncode == 0 and (prior & ~truth).any() and (~prior & truth).any()  # opened, closed
 
 
 def test_a_run_takes_the_sites_zenoh_configuration_and_a_log_level(tmp_path):

@@ -8,16 +8,31 @@ negate: 0
 occupied_thresh: 0.65
 free_thresh: 0.196
 mode: trinary              # optional: trinary (default), scale or raw
-base: [1.0, 2.0]           # relink's own optional keys: map_server maps have no base or goal
+```
+
+relink's own keys, all optional, may follow in the same file or stand in a sidecar file beside it,
+`floor.relink.yaml`, so that the map_server file stays as ROS tools wrote it (a key may not be in
+both):
+
+```yaml
+name: floor                # default the map file's stem
+base: [1.0, 2.0]           # map_server maps have no base or goal; or --base / --goal
 goal: [8.0, 5.0]
-name: floor                # optional, default the file's stem
+doors:                     # declared doors, as in a world file (a fire door across a corridor)
+  - {name: fire-1, rect: [12.0, 3.0, 0.2, 2.0], open: true}
+closed: [doorway-3]        # found doorways that start closed (the image shows them open)
+doorways: {max_width: 2.0} # the rules of world_sim.doorways; `doorways: false` finds none
 ```
 
 As in ROS, a pixel's occupancy probability is `1 - shade` (`shade` if negate), shade = value / max
 (colour channels averaged); in raw mode it is value / 100 with values above 100 unknown. A cell is
 free only when its probability is below free_thresh: occupied (> occupied_thresh) and unknown cells
 are both obstacles, since a robot must not plan through space nobody has seen. Image row 0 is the
-top of the map, so rows are flipped to make grid row = y. Such maps have no doors (only obstacle events).
+top of the map, so rows are flipped to make grid row = y.
+
+Doorways are found in the image (`world_sim.doorways`), named doorway-1, doorway-2, ... south to
+north, west to east, and open at the start unless `closed:` names them; a declared door replaces
+the doorways it overlaps. `relink maps FLOOR.yaml --doors` prints them in the sidecar's form.
 """
 
 from __future__ import annotations
@@ -28,10 +43,12 @@ from typing import Annotated, Literal
 
 import numpy as np
 import yaml
-from pydantic import Field, StrictStr
+from pydantic import Field, StrictBool, StrictStr, model_validator
 
 from protocol.grid import OccupancyGrid
+from world_sim.doorways import DoorwayRules, find_doorways
 from world_sim.worldfile import (
+    DoorSpec,
     Num,
     Point,
     Pos,
@@ -42,12 +59,36 @@ from world_sim.worldfile import (
     read_yaml,
     world_problems,
 )
-from world_sim.worldmap import WorldMap
+from world_sim.worldmap import Door, WorldMap
 
 Unit = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
 
 
-class MapServerSpec(StrictModel):
+class DoorwaySpec(StrictModel):
+    find: StrictBool = True
+    min_width: Pos = DoorwayRules.min_width
+    max_width: Pos = DoorwayRules.max_width
+    max_depth: Pos = DoorwayRules.max_depth
+    reach: Pos = DoorwayRules.reach
+
+    @model_validator(mode="before")
+    @classmethod
+    def _false_finds_none(cls, data):
+        return {"find": False} if data is False else data
+
+
+class RelinkKeys(StrictModel):
+    """What relink adds to a map_server map: in its YAML or in the sidecar beside it."""
+
+    name: Annotated[StrictStr, Field(min_length=1)] | None = None
+    base: Point | None = None
+    goal: Point | None = None
+    doors: list[DoorSpec] = []
+    closed: list[StrictStr] = []
+    doorways: DoorwaySpec = DoorwaySpec()
+
+
+class MapServerSpec(RelinkKeys):
     image: Annotated[StrictStr, Field(min_length=1)]
     resolution: Pos
     origin: tuple[Num, Num, Num]
@@ -55,9 +96,9 @@ class MapServerSpec(StrictModel):
     occupied_thresh: Unit
     free_thresh: Unit
     mode: Literal["trinary", "scale", "raw"] = "trinary"
-    name: Annotated[StrictStr, Field(min_length=1)] | None = None
-    base: Point | None = None
-    goal: Point | None = None
+
+
+FOUND = "doorway-"  # the names of doorways found in the image
 
 
 # ----------------------------------------------------------------------------------------------- PGM
@@ -181,16 +222,75 @@ def occupancy(pixels: np.ndarray, maxval: float, negate: bool, free_thresh: floa
     return ~(p < free_thresh)
 
 
-def _point(doc: YamlDoc, which: str, given, spec_value):
+def sidecar_of(path: str | os.PathLike) -> Path:
+    path = Path(path)
+    return path.with_name(path.stem + ".relink.yaml")
+
+
+def _relink_keys(doc: YamlDoc, spec: MapServerSpec, path: Path) -> dict[str, tuple[YamlDoc, object]]:
+    """Each relink key that is set, with the document it is set in (for its errors)."""
+    keys = {k: (doc, getattr(spec, k)) for k in RelinkKeys.model_fields if k in doc.data}
+    side = sidecar_of(path)
+    if side.is_file():
+        side_doc = read_yaml(read_text(side), os.fspath(side))
+        side_spec = side_doc.validate(RelinkKeys)
+        for k in RelinkKeys.model_fields:
+            if k in side_doc.data:
+                if k in keys:
+                    raise side_doc.error((k,), f"`{k}` is also set in {doc.source}; keep one")
+                keys[k] = (side_doc, getattr(side_spec, k))
+    return keys
+
+
+def _point(keys: dict, doc: YamlDoc, which: str, given) -> tuple[float, float]:
     if given is not None:
         return tuple(float(v) for v in given)
-    if spec_value is not None:
-        return spec_value
+    if which in keys:
+        return keys[which][1]
     raise doc.error(
         (which,),
         f"missing key: a map_server map has no {which}; add `{which}: [x, y]` (metres) to the YAML "
-        f"or give --{which} X Y",
+        f"or its sidecar {sidecar_of(doc.source).name}, or give --{which} X Y",
     )
+
+
+def _doors(walls: OccupancyGrid, keys: dict, source: str) -> tuple[OccupancyGrid, list[Door], int]:
+    """The walls with the declared doors carved out, the declared doors and then the doorways
+    found, and how many were declared."""
+    doc, declared = keys.get("doors", (None, []))
+    occ = walls.occupied.copy()
+    seen: dict[str, int] = {}
+    for i, d in enumerate(declared):
+        if d.name.startswith(FOUND):
+            raise doc.error(("doors", i, "name"), f"names {FOUND}N are those of the doorways found")
+        if d.name in seen:
+            raise doc.error(("doors", i), f"duplicate door name (also doors[{seen[d.name]}])")
+        seen[d.name] = i
+        rows, cols = walls.rect_cells(*d.rect)
+        if not rows.size:
+            raise doc.error(("doors", i), "door is outside the map")
+        occ[rows, cols] = False  # the gap the door fills
+    walls = walls.with_occupied(occ)
+    doors = [Door(d.name, d.rect, d.open) for d in declared]
+    rules = keys.get("doorways", (None, DoorwaySpec()))[1]
+    found = find_doorways(walls, DoorwayRules(**rules.model_dump(exclude={"find"}))) if rules.find else []
+    taken = np.zeros(walls.shape, dtype=bool)
+    for d in declared:
+        taken[walls.rect_cells(*d.rect)] = True
+    names = {}
+    for i, rect in enumerate(found, start=1):
+        if not taken[walls.rect_cells(*rect)].any():
+            names[f"{FOUND}{i}"] = rect
+    closed_doc, closed = keys.get("closed", (None, []))
+    for i, name in enumerate(closed):
+        if name not in names:
+            raise closed_doc.error(
+                ("closed", i),
+                f"{name!r} is not a doorway found in this map's image ({len(names)} found: "
+                f"`relink maps {source} --doors` lists them)",
+            )
+    doors += [Door(n, rect, n not in closed) for n, rect in names.items()]
+    return walls, doors, len(declared)
 
 
 def load_map_server(
@@ -198,7 +298,8 @@ def load_map_server(
     base: tuple[float, float] | None = None,
     goal: tuple[float, float] | None = None,
 ) -> WorldMap:
-    """A WorldMap (no doors) from a map_server YAML; `base`/`goal` given here win over the YAML's."""
+    """A WorldMap from a map_server YAML (and its sidecar); `base`/`goal` given here win over
+    the files'."""
     source = os.fspath(path)
     doc = read_yaml(read_text(path), source)
     spec = doc.validate(MapServerSpec)
@@ -212,15 +313,17 @@ def load_map_server(
     image_path = Path(path).parent / spec.image
     if not image_path.is_file():
         raise doc.error(("image",), f"no such image file: {os.fspath(image_path)}")
+    keys = _relink_keys(doc, spec, Path(path))
     pixels, maxval = _read_image(image_path, source)
     occupied = occupancy(pixels, maxval, bool(spec.negate), spec.free_thresh, spec.mode)
-    walls = OccupancyGrid(occupied[::-1], spec.resolution, (spec.origin[0], spec.origin[1]))
-    name = spec.name or Path(path).stem
-    world = WorldMap(
-        name, walls, (), _point(doc, "base", base, spec.base), _point(doc, "goal", goal, spec.goal)
-    )
+    image = OccupancyGrid(occupied[::-1], spec.resolution, (spec.origin[0], spec.origin[1]))
+    walls, doors, declared = _doors(image, keys, source)
+    name = keys["name"][1] if "name" in keys else Path(path).stem
+    world = WorldMap(name, walls, doors, _point(keys, doc, "base", base), _point(keys, doc, "goal", goal))
     for loc, problem in world_problems(world):
-        raise doc.error(loc, problem)
+        if loc[0] == "doors" and loc[1] >= declared:  # a found doorway: only base or goal in it
+            raise doc.error((), f"{world.doors[loc[1]].name} (found in the image): {problem}")
+        raise (keys["doors"][0] if loc[0] == "doors" else keys.get(loc[0], (doc,))[0]).error(loc, problem)
     return world
 
 

@@ -451,6 +451,16 @@ def _flow(values, digits: int | None = None) -> _FlowList:
     return _FlowList(_num(v, digits) for v in values)
 
 
+def door_lines(doors) -> list[str]:
+    """Doors as the lines of a world file's (or a sidecar's) `doors:` list, one flow mapping each."""
+    out = []
+    for d in doors:
+        name = yaml.safe_dump(d.name, width=1000).removesuffix("\n").removesuffix("\n...")
+        rect = ", ".join(str(_num(v, digits=10)) for v in d.rect)
+        out.append(f"  - {{name: {name}, rect: [{rect}], open: {str(d.open).lower()}}}")
+    return out
+
+
 def dump_world(world: WorldMap) -> str:
     """World-file text for `world`; parse_world of it gives an equal WorldMap.
 
