@@ -111,6 +111,22 @@ def _add_point_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="team goal (m)")
 
 
+def _add_foxglove_arg(p: argparse.ArgumentParser, more: str = "") -> None:
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="HOST:PORT",
+        help=f"serve the live scene to the Foxglove app (default 127.0.0.1:8765; docs/foxglove.md){more}",
+    )
+
+
+def _foxglove(args) -> tuple[str, int] | None:
+    from deploy.foxglove_live import parse_address
+
+    return None if args.foxglove is None else parse_address(args.foxglove)
+
+
 def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--map", default="office", help="built-in map name, world file or map_server YAML")
@@ -137,6 +153,8 @@ def cmd_run(args) -> int:
     config = _config(args)
     hang_s = _hang(args.hang)
     trace = Trace() if args.out else None
+    if args.inproc and (args.foxglove or args.record):
+        raise UserError("run --inproc has no bus to watch: drop --foxglove and --record, or --inproc")
     with tick_progress(enabled=not args.json, total=config.max_ticks, label=f"seed {config.seed}") as prog:
         if args.inproc:
             from deploy.inproc import run_trial
@@ -157,6 +175,7 @@ def cmd_run(args) -> int:
                 secure=not args.insecure,
                 secrets=Path(args.secrets) if args.secrets else None,
                 tls=_run_tls(args),
+                foxglove=_foxglove(args),
             )
             try:
                 result = launch(config, options, progress=prog, trace=trace)
@@ -437,10 +456,6 @@ def cmd_monitor(args) -> int:
     from deploy.monitor import run_monitor
 
     record = Path(args.record) if args.record else None
-    if args.foxglove is not None:
-        from deploy.foxglove_live import parse_address
-
-        args.foxglove = parse_address(args.foxglove)
     return run_monitor(
         _connect(args),
         args.run,
@@ -449,7 +464,7 @@ def cmd_monitor(args) -> int:
         duration=args.duration,
         credentials=_credentials(args),
         tls=_tls(args),
-        foxglove=args.foxglove,
+        foxglove=_foxglove(args),
     )
 
 
@@ -653,6 +668,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--faults", metavar="TIMELINE.yaml", help="run this fault timeline during the trial")
     p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
+    _add_foxglove_arg(p, " (with --realtime 1 to watch it at its own pace)")
     p.add_argument("--run", default="default", help="run id the keys are scoped by (default 'default')")
     p.add_argument(
         "--insecure", action="store_true", help="no authentication or access control on the bus (demos)"
@@ -722,13 +738,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="FILE.mcap", help="record every message on the bus (MCAP)")
     p.add_argument("--plain", action="store_true", help="one line per tick instead of the live view")
     p.add_argument("--duration", type=float, metavar="S", help="detach after S seconds")
-    p.add_argument(
-        "--foxglove",
-        nargs="?",
-        const="127.0.0.1:8765",
-        metavar="HOST:PORT",
-        help="serve the live scene to the Foxglove app (default 127.0.0.1:8765; docs/foxglove.md)",
-    )
+    _add_foxglove_arg(p)
     p.set_defaults(func=cmd_monitor)
 
     p = sub.add_parser("ros2-bridge", help="publish a running trial to ROS 2 over rmw_zenoh (no ROS needed)")
@@ -887,6 +897,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("relink: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`relink maps | head`): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return EXIT_USAGE
 
 

@@ -9,6 +9,7 @@ mid-trial (the server keeps no history).
 from __future__ import annotations
 
 import re
+import time
 
 DEFAULT_ADDRESS = "127.0.0.1:8765"
 REFRESH_S = 2.0  # how often the latched part of the scene is sent again
@@ -66,3 +67,31 @@ class LiveScene:
         for channel in self._channels.values():
             channel.close()
         self._server.stop()
+
+
+class LiveView:
+    """A bus tap serving the scene: every sample in, the latched part again every REFRESH_S."""
+
+    def __init__(self, address: tuple[str, int], keys) -> None:
+        from deploy.foxglove_scene import Scene
+
+        self.server = LiveScene(*address)
+        self.scene = Scene(keys)
+        self._refreshed = time.monotonic()
+
+    @property
+    def url(self) -> str:
+        return self.server.url
+
+    def write(self, key: str, payload: bytes, time_ns: int) -> None:
+        """As Recorder.write: one bus sample."""
+        self.server.publish(self.scene.take(key, payload, time_ns), time_ns)
+
+    def refresh_if_due(self) -> None:
+        if time.monotonic() - self._refreshed > REFRESH_S:
+            now_ns = time.time_ns()
+            self.server.publish(self.scene.refresh(now_ns), now_ns)
+            self._refreshed = time.monotonic()
+
+    def close(self) -> None:
+        self.server.close()

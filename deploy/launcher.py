@@ -62,6 +62,7 @@ class LaunchOptions:
     secure: bool = True  # authenticate every process and enforce the per-role access control
     secrets: Path | None = None  # where the run's credentials are kept (default: run_dir/secrets)
     tls: Tls | None = None  # TLS on the router's endpoint (then a tls/ endpoint)
+    foxglove: tuple[str, int] | None = None  # serve the live scene to the Foxglove app here
 
 
 RESTARTS = 3  # times a dead radio, or router, is started again within one run
@@ -233,7 +234,16 @@ def launch(
         return args + (["--credentials", str(secrets_dir / f"{user}.cred")] if secrets_dir else [])
 
     ok = False
+    live = None
     try:
+        if options.foxglove is not None:  # a port in use is refused before any process starts
+            from deploy.foxglove_live import FoxgloveError, LiveView
+
+            try:
+                live = LiveView(options.foxglove, keys)
+            except FoxgloveError as exc:
+                raise LaunchError(str(exc)) from None
+            print(f"Foxglove: open connection {live.url}", file=sys.stderr, flush=True)
         # the launcher's session subscribes before any node starts, so nothing of a run is
         # missed (a recording holds every sample, a timeline's first faults go with tick 0);
         # it retries until the router listens, and the nodes' sessions do the same
@@ -243,9 +253,11 @@ def launch(
             _start_world(sup, scenario, options, scenario_file, config_file, common)
             _start_nodes(sup, scenario, config, common)
             judged = solvable(scenario, config)
-            result = _supervise(bus, keys, sup, options, progress, trace)
+            result = _supervise(bus, keys, sup, options, progress, trace, live)
         ok = True
     finally:
+        if live is not None:
+            live.close()
         sup.stop()
         if not keep_dir and ok:
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -291,7 +303,7 @@ def _launcher_bus(
         if dead is not None and dead.name == "router":
             raise LaunchError(f"the router could not listen on {ep}: {last_words(dead.log)}") from None
         raise LaunchError(str(exc)) from None
-    if options.record is not None:
+    if options.record is not None or options.foxglove is not None:
         bus.subscribe(keys.all(), "any")
     else:
         for key in (keys.end(), keys.state(), keys.ctl("fault")):
@@ -306,6 +318,7 @@ def _supervise(
     options: LaunchOptions,
     progress: Callable[[int, int], None] | None,
     trace: Trace | None,
+    live=None,
 ) -> TrialResult:
     sent = 0
     started = False  # the world is ticking (it publishes its state from tick 0 on)
@@ -326,16 +339,20 @@ def _supervise(
         from deploy.recording import Recorder
 
         recorder = Recorder(options.record)
+    taps = [t for t in (recorder, live) if t is not None]  # each takes every sample of the run
+    if taps:
         mission = None
         while mission is None and sup.failed() is None:
             mission = bus.fetch(keys.mission(), timeout=1.0)
-        if mission is not None:
-            recorder.write(keys.mission(), mission, time.time_ns())
+        for tap in taps if mission is not None else ():
+            tap.write(keys.mission(), mission, time.time_ns())
     try:
         while True:
             d = bus.recv(timeout=0.25)
-            if d is not None and recorder is not None:
-                recorder.write(d.key, d.payload, time.time_ns())
+            if live is not None:
+                live.refresh_if_due()
+            for tap in taps if d is not None else ():
+                tap.write(d.key, d.payload, time.time_ns())
             if d is not None and d.key == keys.end():
                 end = bus.decode(d, TrialEnd)
                 if end is not None:

@@ -147,12 +147,11 @@ def run_monitor(
 ) -> int:
     keys = Keys(run)
     view = View(keys)
-    recorder = server = scene = None
+    recorder = server = None
     if foxglove is not None:  # first: a port in use is refused before the bus is joined
-        from deploy.foxglove_live import REFRESH_S, LiveScene
-        from deploy.foxglove_scene import Scene
+        from deploy.foxglove_live import LiveView
 
-        server, scene = LiveScene(*foxglove), Scene(keys)
+        server = LiveView(foxglove, keys)
         print(f"Foxglove: open connection {server.url}", file=sys.stderr, flush=True)
     if record is not None:
         from deploy.recording import Recorder
@@ -164,11 +163,10 @@ def run_monitor(
         if recorder is not None:
             recorder.write(key, payload, time_ns)
         if server is not None:
-            server.publish(scene.take(key, payload, time_ns), time_ns)
+            server.write(key, payload, time_ns)
 
     start = time.monotonic()
     live = None
-    last_refresh = start
     try:
         with Bus("monitor", connect, credentials=credentials, tls=tls) as bus:
             bus.subscribe(keys.all(), "any")
@@ -187,9 +185,8 @@ def run_monitor(
                 live.start()
             last_draw = 0.0
             while duration is None or time.monotonic() - start < duration:
-                if server is not None and time.monotonic() - last_refresh > REFRESH_S:
-                    server.publish(scene.refresh(time.time_ns()), time.time_ns())
-                    last_refresh = time.monotonic()
+                if server is not None:
+                    server.refresh_if_due()
                 d: Delivery | None = bus.recv(timeout=0.25)
                 if d is None:
                     continue

@@ -287,6 +287,20 @@ def _ws_frames(port: int, feed, seconds: float = 8.0) -> tuple[list[dict], list[
     return asyncio.run(client())
 
 
+def topics_and_messages(channels: list[dict], frames: list[tuple[int, bytes]]) -> list[tuple[str, object]]:
+    """The frames a client received, decoded with the schemas the server advertised."""
+    factory = DecoderFactory()
+    decoders = {
+        c["id"]: decoded(
+            factory,
+            Schema(id=c["id"], name=c["schemaName"], encoding="protobuf", data=base64.b64decode(c["schema"])),
+        )
+        for c in channels
+    }
+    topic_of = {c["id"]: c["topic"] for c in channels}
+    return [(topic_of[sub], decoders[sub](data)) for sub, data in frames]
+
+
 def test_a_websocket_client_sees_the_channels_and_receives_the_trial(trial):
     samples, truth, positions = trial
     server = LiveScene("127.0.0.1", 0)
@@ -304,16 +318,7 @@ def test_a_websocket_client_sees_the_channels_and_receives_the_trial(trial):
     advertised = {c["topic"]: c for c in channels}
     assert {t: c["schemaName"] for t, c in advertised.items()} == {TOPICS[w]: SCHEMAS[w] for w in TOPICS}
     assert all(c["encoding"] == "protobuf" for c in channels)
-    factory = DecoderFactory()
-    decoders = {
-        c["id"]: decoded(
-            factory,
-            Schema(id=c["id"], name=c["schemaName"], encoding="protobuf", data=base64.b64decode(c["schema"])),
-        )
-        for c in channels
-    }
-    topic_of = {c["id"]: c["topic"] for c in channels}
-    got = [(topic_of[sub], decoders[sub](data)) for sub, data in frames]
+    got = topics_and_messages(channels, frames)
     grids = [m for t, m in got if t == TOPICS["map"]]
     assert grids and grids[0].column_count == truth.shape[1]
     cells = np.frombuffer(grids[0].data, dtype=np.uint8)[:: len(GRID_FIELDS)]
@@ -483,3 +488,37 @@ def test_monitor_foxglove_serves_what_it_hears_on_the_bus(trial, tmp_path):
     seen = [topic_of[sub] for sub, _ in frames]
     assert seen.count(TOPICS["agents"]) == len(positions) and TOPICS["map"] in seen
     assert (read_recording(rec).positions == positions).all()
+
+
+@pytest.mark.e2e
+def test_relink_run_foxglove_serves_the_trial_it_runs():
+    """`relink run --foxglove` as a user types it (on the wall clock, so a viewer keeps up): a
+    client that connects as the run starts sees the channels, the map, the agents per tick and
+    the trial's end in the log; the server goes with the run."""
+    from procs import start
+
+    from protocol.transport.session import free_loopback_endpoint
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    trial = ("--seed", "8", "--strategy", "full", "--time-limit", "3", "--realtime", "1")
+    bus = ("--insecure", "--listen", free_loopback_endpoint())
+    run = start("run", *trial, *bus, "--foxglove", f"127.0.0.1:{port}")
+    try:
+        for _ in range(300):
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.05)
+        channels, frames = _ws_frames(port, lambda: run.wait(timeout=120), seconds=120.0)
+    finally:
+        run.kill() if run.poll() is None else None
+        out, err = run.communicate(timeout=30)
+    assert run.returncode == 0, err
+    assert f"Foxglove: open connection ws://127.0.0.1:{port}" in err
+    assert {c["topic"] for c in channels} == set(TOPICS.values())
+    got = topics_and_messages(channels, frames)
+    assert any(t == TOPICS["map"] for t, _ in got)
+    assert len([m for t, m in got if t == TOPICS["agents"]]) >= 10  # 15 ticks in 3 s on the wall clock
+    assert any(m.message.startswith("trial over: timeout") for t, m in got if t == TOPICS["log"])
