@@ -880,8 +880,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from pydantic import ValidationError
 
-    from deploy.errors import USER_ERRORS
-
     try:
         _common_env(args)
         return args.func(args)
@@ -890,9 +888,13 @@ def main(argv: list[str] | None = None) -> int:
         field = str(err.get("loc", ("?",))[-1])
         where = _OPTIONS.get(field, field)
         print(f"relink: error: {where} {err.get('input')!r}: {err.get('msg')}", file=sys.stderr)
-    except (UserError, *USER_ERRORS) as exc:
+    except (UserError, NotImplementedError) as exc:
         print(f"relink: error: {exc}", file=sys.stderr)
-    except NotImplementedError as exc:
+    except Exception as exc:
+        from deploy.errors import USER_ERRORS  # here, not above: it imports every layer's errors
+
+        if not isinstance(exc, USER_ERRORS):
+            raise
         print(f"relink: error: {exc}", file=sys.stderr)
     except KeyboardInterrupt:
         print("relink: interrupted", file=sys.stderr)

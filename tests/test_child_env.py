@@ -50,3 +50,29 @@ def test_a_cache_that_cannot_be_written_leaves_the_children_as_they_were(tmp_pat
         assert "PYTHONPYCACHEPREFIX" not in child_env.child_env()
     finally:
         child_env.compiled_cache.cache_clear()
+
+
+# what an agent process loads: the CLI and the node, as `relink agent` does
+AGENT_IMPORTS = """
+import sys
+import deploy.cli
+heavy = ("scipy.ndimage", "scipy.optimize", "matplotlib", "world_sim", "radio", "deploy.trials",
+         "deploy.recording", "deploy.inproc", "mcap", "foxglove", "rosbags")
+
+def agent(args):  # in place of the node's loop: what was loaded by the time it would start
+    import agent.node
+    print(sorted(m for m in sys.modules if m.split(".")[0] in heavy or m in heavy))
+    return 0
+
+deploy.cli.cmd_agent = agent
+sys.exit(deploy.cli.main(["agent", "--id", "0"]))
+"""
+
+
+def test_an_agent_process_loads_neither_the_world_the_radio_nor_the_tools():
+    """Twelve processes start at once on a run: every module one of them loads for nothing is
+    paid twelve times (a user-error list that imported the trial generator cost each about
+    0.4 s of CPU)."""
+    done = subprocess.run([sys.executable, "-c", AGENT_IMPORTS], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
