@@ -3,6 +3,7 @@ in router mode (zenohd is not on PyPI). It runs until SIGINT or SIGTERM."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import signal
@@ -37,6 +38,24 @@ def _zids_at(connect: Sequence[str], credentials: Credentials | None, tls: Tls |
         session.close()
 
 
+MALLOC_ARENAS = 1
+_M_ARENA_MAX = -8  # glibc's mallopt parameter
+
+
+def _few_malloc_arenas() -> None:
+    """glibc gives each thread that allocates at once an arena of its own and seldom returns
+    their freed pages, so a router's Zenoh threads grew its memory with every session that came
+    and went (bench/router_churn.py: +7 MB in 180 rounds of 11 sessions, +1.3 MB with one
+    arena). A MALLOC_ARENA_MAX of the user's wins; elsewhere than glibc, nothing to do."""
+    if "MALLOC_ARENA_MAX" in os.environ:
+        return
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallopt(_M_ARENA_MAX, MALLOC_ARENAS)
+    except (OSError, AttributeError):
+        pass
+
+
 def run_router(
     listen: str,
     users_file: str | None = None,
@@ -52,6 +71,7 @@ def run_router(
     stopped: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: stopped.append(signum))
+    _few_malloc_arenas()  # before Zenoh starts its threads
     acl = _acl(acl_file) if acl_file else None
     if users_file and not os.access(users_file, os.R_OK):
         raise SessionError(f"--users {users_file}: cannot read the user list")
