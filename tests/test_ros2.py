@@ -4,6 +4,7 @@ Zenoh subscriber, and a recording exported as a rosbag2 and read back."""
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -241,8 +242,8 @@ def test_bad_samples_are_dropped_and_counted(store):
 # -- the bridge on a live bus, seen by a plain Zenoh subscriber ---------------------------------------
 
 
-def _client(ep: str) -> zenoh.Session:
-    return open_session("client", [ep], timeout=5)
+def _client(ep: str, credentials=None) -> zenoh.Session:
+    return open_session("client", [ep], timeout=5, credentials=credentials)
 
 
 def _wait(predicate, timeout: float = 10.0) -> bool:
@@ -258,15 +259,29 @@ def _tokens(session: zenoh.Session, domain: int) -> list[str]:
     return [str(r.ok.key_expr) for r in session.liveliness().get(f"@ros2_lv/{domain}/**", timeout=1) if r.ok]
 
 
-def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store):
+@pytest.mark.parametrize("secure", [False, True], ids=["open", "secured"])
+def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store, secure, tmp_path, monkeypatch):
+    """Secured: the router checks the run's access control, the bridge logs in as `ros2-bridge`
+    and the plain subscriber as a ROS node (`ros2`), which sees the ROS graph and nothing of
+    relink's keys, and cannot command a robot."""
     from zenoh.ext import HistoryConfig, declare_advanced_subscriber
 
     from deploy.ros2.bridge import run_bridge
+    from protocol.transport.security import ACL_FILE, USERS_FILE, Credentials, write_secrets
 
     ep, domain = free_endpoint(), 7
-    router = open_session("router", listen=[ep])
-    world = Bus("fake-world", [ep])
-    plain = _client(ep)
+    cred = {}
+    guard: dict = {}
+    if secure:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))  # the domain the credentials open
+        secrets = write_secrets(tmp_path / "secrets", KEYS.run, 1)
+        guard = {"users_file": str(secrets / USERS_FILE), "acl": json.loads((secrets / ACL_FILE).read_text())}
+        cred = {u: Credentials.load(secrets / f"{u}.cred") for u in ("world", "ros2-bridge", "ros2")}
+    router = open_session("router", listen=[ep], **guard)
+    world = Bus("fake-world", [ep], credentials=cred.get("world"))
+    plain = _client(ep, cred.get("ros2"))
+    relink_seen: list[str] = []
+    commands: list[bytes] = []
     samples: list[tuple[str, bytes, bytes | None]] = []
     late_maps: list[bytes] = []
     bridge_exit: list[int] = []
@@ -281,9 +296,13 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store):
             samples.append((str(s.key_expr), s.payload.to_bytes(), att))
 
         entities.append(plain.declare_subscriber(f"{domain}/**", keep))
+        entities.append(
+            plain.declare_subscriber(f"{KEYS.root}/**", lambda s: relink_seen.append(str(s.key_expr)))
+        )
+        world.subscribe(KEYS.cmd(0), "any")
+        bridge = {"domain": domain, "duration": 30, "credentials": cred.get("ros2-bridge")}
         thread = threading.Thread(
-            target=lambda: bridge_exit.append(run_bridge((ep,), KEYS.run, domain=domain, duration=30)),
-            daemon=True,
+            target=lambda: bridge_exit.append(run_bridge((ep,), KEYS.run, **bridge)), daemon=True
         )
         thread.start()
         map_key = topic_key(domain, "/map", convert.MAP.msgtype, store.hash_rihs01(convert.MAP.msgtype))
@@ -307,6 +326,13 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store):
         )
         assert _wait(lambda: sum(k == clock_key for k, _, _ in samples) == 3)
         tokens = _tokens(plain, domain)
+        relink_heard = list(relink_seen)  # before its own put below, which its session hears locally
+        plain.put(KEYS.cmd(0), b"go somewhere")
+        time.sleep(0.3)
+        d = world.recv(timeout=0.2)
+        while d is not None:
+            commands.append(d.payload) if d.key == KEYS.cmd(0) else None
+            d = world.recv(timeout=0.2)
         world.publish(KEYS.end(), encode(end()))
         thread.join(timeout=15)
         assert not thread.is_alive() and bridge_exit == [0]
@@ -319,6 +345,10 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store):
         world.close()
         router.close()
 
+    if secure:  # a ROS node reads the trial only through the bridge, and says nothing to it
+        assert relink_heard == [] and commands == []
+    else:
+        assert relink_heard and commands == [b"go somewhere"]  # the open bus: the check can fail
     zid = next(t.split("/")[2] for t in tokens if t.endswith("/NN/%/%/relink_bridge"))
     node = Node(domain, zid, "relink_bridge")
     assert node.token() in tokens

@@ -32,7 +32,7 @@ def test_secrets_are_private_to_their_owner(tmp_path):
     assert files == sorted(
         [ACL_FILE, USERS_FILE]
         + [f"{u}.cred" for u in ("agent0", "agent1", "agent2", "base", "radio", "world")]
-        + ["operator.cred", "monitor.cred", "router.cred"]
+        + ["operator.cred", "monitor.cred", "router.cred", "ros2-bridge.cred", "ros2.cred"]
     )
     assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in d.iterdir())
     users = dict(line.split(":", 1) for line in (d / USERS_FILE).read_text().split())
@@ -65,7 +65,19 @@ def test_the_acl_denies_by_default_and_names_every_role():
     acl = access_control("r", 2)
     assert acl["enabled"] and acl["default_permission"] == "deny"
     subjects = {s["id"] for s in acl["subjects"]}
-    assert subjects == {"agent0", "agent1", "base", "radio", "world", "operator", "monitor", "router"}
+    roles = {
+        "agent0",
+        "agent1",
+        "base",
+        "radio",
+        "world",
+        "operator",
+        "monitor",
+        "router",
+        "ros2-bridge",
+        "ros2",
+    }
+    assert subjects == roles
     by_id = {r["id"]: r for r in acl["rules"]}
     assert by_id["agent0-publish"]["key_exprs"] == [
         "relink/r/radio/tx/0",
@@ -75,6 +87,13 @@ def test_the_acl_denies_by_default_and_names_every_role():
     ]
     assert not any(k.startswith("relink/r/ctl") for k in by_id["agent0-publish"]["key_exprs"])
     assert "monitor-publish" not in by_id  # a monitor says nothing
+    # the ROS side: its own space only, in the domain the credentials were made for
+    ros_rules = [r for r in acl["rules"] if r["id"].startswith(("ros2-ros-", "ros2-bridge-ros-"))]
+    ros = [k for r in ros_rules for k in r["key_exprs"]]
+    assert set(ros) == {"0/**", "0/**/@adv/**", "@ros2_lv/0/**"}
+    assert "ros2-bridge-publish" not in by_id and by_id["ros2-bridge-subscribe"]["key_exprs"] == [
+        "relink/r/**"
+    ]
 
 
 @pytest.fixture

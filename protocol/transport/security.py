@@ -13,6 +13,14 @@ query and declare tokens only on the keys of its part in the lockstep. Default: 
 | operator  | ctl/**                                     | everything                             |
 | monitor   | nothing                                    | everything                             |
 | router    | everything (a router linked with another)  | everything                             |
+| ros2-bridge | ROS 2 keys                               | everything (as the monitor)            |
+| ros2      | ROS 2 keys (the run's ROS nodes)           | ROS 2 keys                             |
+
+ROS 2 keys are rmw_zenoh's, outside the run's root: `<domain>/**`, the advanced publishers' `@adv`
+keys under them and the graph's `@ros2_lv/<domain>/**`, in the domain `ROS_DOMAIN_ID` names where
+the credentials are made (default 0, as the bridge's). ROS nodes may do anything there and nothing
+on relink's keys, so a ROS graph joined to a run's router reads the trial only as the bridge
+publishes it and can disturb none of it.
 """
 
 from __future__ import annotations
@@ -92,6 +100,17 @@ class Grant:
     serve: tuple[str, ...] = ()
     token: tuple[str, ...] = ()
     watch: tuple[str, ...] = ("alive/world/*",)
+    absolute: bool = False  # keys are not under the run's root (ROS 2's)
+
+
+def ros_domain() -> int:
+    """The ROS 2 domain a run's credentials open: ROS_DOMAIN_ID, else 0 (the bridge's rule)."""
+    raw = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not raw:
+        return 0
+    if not raw.isdigit():
+        raise SecurityError(f"ROS_DOMAIN_ID={raw!r}: give a whole number")
+    return int(raw)
 
 
 def grants(n_agents: int) -> dict[str, Grant]:
@@ -121,6 +140,7 @@ def grants(n_agents: int) -> dict[str, Grant]:
         publish=("ctl/**",), subscribe=("**",), query=("sim/mission", "sim/map"), watch=("alive/**",)
     )
     out["monitor"] = Grant(subscribe=("**",), query=("sim/mission", "sim/map"), watch=("alive/**",))
+    out["ros2-bridge"] = out["monitor"]
     # a router linked with another (a run across hosts) carries every role's traffic: what each
     # may say was checked where it joined the bus
     every = ("**",)
@@ -128,36 +148,54 @@ def grants(n_agents: int) -> dict[str, Grant]:
     return out
 
 
+def ros_grants() -> dict[str, Grant]:
+    """Grants outside the run's root: the ROS 2 space, to the bridge and the ROS nodes."""
+    d = ros_domain()
+    keys = (f"{d}/**", f"{d}/**/@adv/**", f"@ros2_lv/{d}/**")
+    space = Grant(keys, keys, keys, keys, keys, keys, absolute=True)
+    return {"ros2-bridge": space, "ros2": space}
+
+
+def users(n_agents: int) -> list[str]:
+    return [*grants(n_agents), *(u for u in ros_grants() if u not in grants(n_agents))]
+
+
 def access_control(run: str, n_agents: int) -> dict:
     """The router's `access_control` config for one run."""
     root = Keys(run).root
-    rules, policies = [], []
+    rules = []
 
     def rule(rid: str, messages: list[str], flows: list[str], keys: tuple[str, ...]) -> str:
+        """An allow rule on `keys` of the grant `g` being written."""
         rules.append(
             {
                 "id": rid,
                 "permission": "allow",
                 "messages": messages,
                 "flows": flows,
-                "key_exprs": [f"{root}/{k}" for k in keys],
+                "key_exprs": list(keys) if g.absolute else [f"{root}/{k}" for k in keys],
             }
         )
         return rid
 
-    for user, g in grants(n_agents).items():
-        ids = []
+    everyone = [(user, g) for user, g in grants(n_agents).items()]
+    everyone += [(f"{user}-ros", g) for user, g in ros_grants().items()]
+    ids_of: dict[str, list[str]] = {}
+    for user, g in everyone:
+        ids = ids_of.setdefault(user.removesuffix("-ros"), [])
         if g.publish:
             ids.append(rule(f"{user}-publish", ["put", "delete"], ["ingress"], g.publish))
             # a publisher sends only where it knows a subscriber is, so it must hear of every
             # subscriber (wildcard ones too, e.g. the world's sim/cmd/*): knowing is not saying
-            ids.append(rule(f"{user}-readers", ["declare_subscriber"], ["egress"], ("**",)))
+            readers = g.publish if g.absolute else ("**",)
+            ids.append(rule(f"{user}-readers", ["declare_subscriber"], ["egress"], readers))
         if g.subscribe:
             ids.append(rule(f"{user}-subscribe", ["declare_subscriber"], ["ingress"], g.subscribe))
             ids.append(rule(f"{user}-receive", ["put", "delete"], ["egress"], g.subscribe))
         if g.query:
             ids.append(rule(f"{user}-query", ["query"], ["ingress"], g.query))
-            ids.append(rule(f"{user}-servers", ["declare_queryable"], ["egress"], ("**",)))
+            servers = g.query if g.absolute else ("**",)
+            ids.append(rule(f"{user}-servers", ["declare_queryable"], ["egress"], servers))
             ids.append(rule(f"{user}-replies", ["reply"], ["egress"], g.query))
         if g.serve:
             ids.append(rule(f"{user}-serve", ["declare_queryable", "reply"], ["ingress"], g.serve))
@@ -168,8 +206,8 @@ def access_control(run: str, n_agents: int) -> dict:
             msgs = ["declare_liveliness_subscriber", "liveliness_query"]
             ids.append(rule(f"{user}-watch", msgs, ["ingress"], g.watch))
             ids.append(rule(f"{user}-seen", ["liveliness_token", "reply"], ["egress"], g.watch))
-        policies.append({"rules": ids, "subjects": [user]})
-    subjects = [{"id": user, "usernames": [user]} for user in grants(n_agents)]
+    policies = [{"rules": ids, "subjects": [user]} for user, ids in ids_of.items()]
+    subjects = [{"id": user, "usernames": [user]} for user in users(n_agents)]
     return {
         "enabled": True,
         "default_permission": "deny",
@@ -202,7 +240,7 @@ def write_secrets(directory: Path, run: str, n_agents: int) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     os.chmod(directory, stat.S_IRWXU)
     lines = []
-    for user in grants(n_agents):
+    for user in users(n_agents):
         password = secrets.token_urlsafe(18)
         lines.append(f"{user}:{password}")
         _private(directory / f"{user}.cred", f"{user}:{password}\n")
