@@ -17,6 +17,7 @@ MALLOC_ARENA_MAX=2) to compare allocators' behaviour on the same churn.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -24,6 +25,7 @@ import time
 from pathlib import Path
 
 from deploy.child_env import child_env
+from protocol.transport.bus import SUPERVISED_ENV
 from protocol.transport.security import ACL_FILE, USERS_FILE, Credentials, provision
 from protocol.transport.session import free_loopback_endpoint, open_session
 
@@ -73,6 +75,7 @@ def main() -> int:
         secrets = provision(Path(tempfile.mkdtemp(prefix="relink-churn-")), "churn", 7)
         guard = ["--users", str(secrets / USERS_FILE), "--acl", str(secrets / ACL_FILE)]
         credentials = Credentials.load(secrets / "router.cred")
+    env[SUPERVISED_ENV] = str(os.getpid())  # the router ends with this script, however it ends
     router = subprocess.Popen(
         [sys.executable, "-m", "deploy.cli", "router", "--listen", ep, *guard],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

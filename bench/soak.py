@@ -7,7 +7,7 @@ Phase 1 starts one secured `relink router` and runs `--trials` trials through it
 the other (`relink run --connect`, seeds 0, 1, ...); it samples the router's resident memory
 and open file descriptors after the first trial and every tenth. Phase 2 starts
 `--parallel` runs at once, each with a router of its own on a free port and its own `--run`
-id. Before and after, it counts relink processes, listening TCP ports, its own file
+id. Before and after, it counts the relink processes it started, listening TCP ports, its own file
 descriptors and the launcher's temporary directories: a leak is any count that grew.
 Prints one line per figure; `--json` prints them as one object.
 """
@@ -29,8 +29,16 @@ from protocol.transport.session import free_loopback_endpoint
 TMP = Path(tempfile.gettempdir())
 
 
+MARK = f"RELINK_SOAK={os.getpid()}".encode()  # in the environment of every process this soak starts
+
+
+def soak_env() -> dict[str, str]:
+    return {**child_env(), "RELINK_SOAK": str(os.getpid())}
+
+
 def relink_processes() -> set[int]:
-    """Live processes running relink's CLI, this one's excepted."""
+    """Live processes running relink's CLI that this soak started (children inherit its mark),
+    so that relink processes of other work on the machine are not counted."""
     found = set()
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
@@ -38,9 +46,10 @@ def relink_processes() -> set[int]:
         try:
             argv = (entry / "cmdline").read_bytes().split(b"\0")
             state = (entry / "stat").read_text().split()[2]
+            marked = MARK in (entry / "environ").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"deploy.cli" in argv and state != "Z":
+        if b"deploy.cli" in argv and state != "Z" and marked:
             found.add(int(entry.name))
     return found
 
@@ -90,7 +99,7 @@ def back_to_back(args, secrets: Path) -> dict:
     """`--trials` runs through one router: failures, and the router's memory and fds."""
     ep = free_loopback_endpoint()
     guard = ["--users", str(secrets / "users.txt"), "--acl", str(secrets / "acl.json")]
-    quiet = {"stdout": subprocess.DEVNULL, "env": child_env()}
+    quiet = {"stdout": subprocess.DEVNULL, "env": soak_env()}
     router = subprocess.Popen(cli("router", "--listen", ep, *guard), **quiet)
     failures, samples = 0, []
     try:
@@ -98,7 +107,7 @@ def back_to_back(args, secrets: Path) -> dict:
         for seed in range(args.trials):
             joined = ["--connect", ep, "--secrets", str(secrets), "--run", "soak"]
             run = subprocess.run(
-                cli("run", *joined, *trial_args(args, seed)), capture_output=True, text=True, env=child_env(),
+                cli("run", *joined, *trial_args(args, seed)), capture_output=True, text=True, env=soak_env(),
                 timeout=900,
             )  # fmt: skip
             ok = run.returncode == 0 and '"status"' in run.stdout
@@ -125,7 +134,7 @@ def at_once(args) -> dict:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            env=child_env(),
+            env=soak_env(),
         )  # fmt: skip
         for i in range(args.parallel)
     ]
