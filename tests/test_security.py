@@ -46,7 +46,7 @@ def test_fresh_credentials_every_run_unless_provided(tmp_path):
     assert (a / USERS_FILE).read_text() != (b / USERS_FILE).read_text()
     before = (a / USERS_FILE).read_text()
     assert provision(a, "r", 2) == a and (a / USERS_FILE).read_text() == before  # reused
-    with pytest.raises(SecurityError, match="another run id or team size"):
+    with pytest.raises(SecurityError, match="another run id, team size or ROS domain"):
         provision(a, "r", 3)
     assert (provision(tmp_path / "new", "r", 2) / "world.cred").exists()
 
@@ -61,7 +61,8 @@ def test_a_bad_credential_file_is_one_clear_error(tmp_path, text):
         Credentials.load(tmp_path / "missing.cred")
 
 
-def test_the_acl_denies_by_default_and_names_every_role():
+def test_the_acl_denies_by_default_and_names_every_role(monkeypatch):
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
     acl = access_control("r", 2)
     assert acl["enabled"] and acl["default_permission"] == "deny"
     subjects = {s["id"] for s in acl["subjects"]}

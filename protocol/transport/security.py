@@ -262,10 +262,11 @@ def provision(directory: Path, run: str, n_agents: int) -> Path:
         raise SecurityError(f"{acl_file}: not an access-control file written by relink") from None
     if acl != access_control(run, n_agents):
         raise SecurityError(
-            f"{directory}: credentials for another run id or team size "
-            f"(want run {run!r}, {n_agents} agents); make them with `relink secrets` or use another directory"
+            f"{directory}: credentials for another run id, team size or ROS domain (want run {run!r}, "
+            f"{n_agents} agents, ROS domain {ros_domain()}); make them with `relink secrets` or use "
+            "another directory"
         )
-    missing = [u for u in grants(n_agents) if not (directory / f"{u}.cred").exists()]
+    missing = [u for u in users(n_agents) if not (directory / f"{u}.cred").exists()]
     if missing or not (directory / USERS_FILE).exists():
         gone = ", ".join(missing) or USERS_FILE
         raise SecurityError(f"{directory}: incomplete credentials (missing {gone})")
