@@ -229,13 +229,13 @@ def sidecar_of(path: str | os.PathLike) -> Path:
 
 def _relink_keys(doc: YamlDoc, spec: MapServerSpec, path: Path) -> dict[str, tuple[YamlDoc, object]]:
     """Each relink key that is set, with the document it is set in (for its errors)."""
-    keys = {k: (doc, getattr(spec, k)) for k in RelinkKeys.model_fields if k in doc.data}
+    keys = {k: (doc, getattr(spec, k)) for k in RelinkKeys.model_fields if doc.data.get(k) is not None}
     side = sidecar_of(path)
     if side.is_file():
         side_doc = read_yaml(read_text(side), os.fspath(side))
         side_spec = side_doc.validate(RelinkKeys)
         for k in RelinkKeys.model_fields:
-            if k in side_doc.data:
+            if side_doc.data.get(k) is not None:
                 if k in keys:
                     raise side_doc.error((k,), f"`{k}` is also set in {doc.source}; keep one")
                 keys[k] = (side_doc, getattr(side_spec, k))
