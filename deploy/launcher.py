@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from deploy.child_env import child_env
 from deploy.faults import due
@@ -41,6 +42,9 @@ from protocol.transport.security import (
     provision,
 )
 from protocol.transport.session import DEFAULT_ENDPOINT, SessionError, ensure_listenable
+
+if TYPE_CHECKING:
+    from deploy.foxglove_live import LiveView
 
 
 class LaunchError(RuntimeError):
@@ -318,7 +322,7 @@ def _supervise(
     options: LaunchOptions,
     progress: Callable[[int, int], None] | None,
     trace: Trace | None,
-    live=None,
+    live: LiveView | None = None,
 ) -> TrialResult:
     sent = 0
     started = False  # the world is ticking (it publishes its state from tick 0 on)
