@@ -108,6 +108,12 @@ class OccupancyGrid:
     def with_occupied(self, occupied: np.ndarray) -> OccupancyGrid:
         return OccupancyGrid(occupied, self.resolution, self.origin)
 
+    def cells_rect(self, r0: int, r1: int, c0: int, c1: int) -> tuple[float, float, float, float]:
+        """The rectangle x, y, w, h (metres) that rows r0..r1 x cols c0..c1 cover: rect_cells' inverse."""
+        x0, y0 = self.origin
+        res = self.resolution
+        return (x0 + c0 * res, y0 + r0 * res, (c1 - c0 + 1) * res, (r1 - r0 + 1) * res)
+
     def rect_cells(self, x: float, y: float, w: float, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Cells the rectangle [x, x+w) x [y, y+h) (metres) overlaps, clipped to the grid."""
         r0, c0 = self.cell_of(x + 1e-9, y + 1e-9)

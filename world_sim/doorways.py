@@ -84,7 +84,7 @@ def find_doorways(grid: OccupancyGrid, rules: DoorwayRules = DoorwayRules()) -> 
     """Rectangles (x, y, w, h in metres) of the doorways of `grid`, south to north, west to
     east; none overlaps another."""
     occ = np.asarray(grid.occupied, dtype=bool)
-    cells = [(r0, r1, c0, c1) for r0, r1, c0, c1 in _across_rows(occ, grid.resolution, rules)]
+    cells = _across_rows(occ, grid.resolution, rules)
     cells += [(r0, r1, c0, c1) for c0, c1, r0, r1 in _across_rows(occ.T, grid.resolution, rules)]
     taken = np.zeros(occ.shape, dtype=bool)
     rects = []
@@ -92,7 +92,5 @@ def find_doorways(grid: OccupancyGrid, rules: DoorwayRules = DoorwayRules()) -> 
         if taken[r0 : r1 + 1, c0 : c1 + 1].any():
             continue
         taken[r0 : r1 + 1, c0 : c1 + 1] = True
-        x0, y0 = grid.origin
-        res = grid.resolution
-        rects.append((x0 + c0 * res, y0 + r0 * res, (c1 - c0 + 1) * res, (r1 - r0 + 1) * res))
+        rects.append(grid.cells_rect(r0, r1, c0, c1))
     return rects

@@ -426,12 +426,7 @@ def wall_rects(grid: OccupancyGrid) -> list[tuple[float, float, float, float]]:
             cells.append((open_runs.pop(run), r - 1, *run))
         for run in runs - open_runs.keys():
             open_runs[run] = r
-    cells.sort()
-    x0, y0 = grid.origin
-    res = grid.resolution
-    return [
-        (x0 + c0 * res, y0 + r0 * res, (c1 - c0 + 1) * res, (r1 - r0 + 1) * res) for r0, r1, c0, c1 in cells
-    ]
+    return [grid.cells_rect(*cell) for cell in sorted(cells)]
 
 
 class _FlowList(list):
