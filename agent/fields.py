@@ -340,6 +340,13 @@ def _pool() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(FIELD_THREADS, thread_name_prefix="fields")
 
 
+def release_threads() -> None:
+    """End the field threads, if any (made again when next needed)."""
+    if _pool.cache_info().currsize:
+        _pool().shutdown(wait=True)
+        _pool.cache_clear()
+
+
 @lru_cache(maxsize=4)
 def _unreached(shape: tuple[int, int]) -> np.ndarray:
     f = np.full(shape, np.inf)

@@ -14,16 +14,33 @@ import signal
 import time
 from dataclasses import dataclass
 
+from agent.brain import Brain
+from agent.fields import FieldCache, release_threads
 from agent.roles import role_of
 from protocol.codec import encode
 from protocol.comms import BASE
 from protocol.keys import Keys
 from protocol.lockstep import NodeSide, frames_of
 from protocol.messages import Command, Fault, Heartbeat, Observation, Resync, RxBatch, Telemetry, Tick
+from protocol.mission import Mission
 from protocol.transport.bootstrap import fetch_mission
 from protocol.transport.bus import BusOptions, Delivery, WorldWatch
 
 log = logging.getLogger("relink.agent")
+
+# fields marched for this run before this process began, by backend: a process forked from
+# one that made them (deploy.forkserver) starts with them, and its first plan marches none
+_warm: dict[str, FieldCache] = {}
+
+
+def warm(mission: Mission) -> None:
+    """Make here what every agent of `mission` makes before its first tick (the lidar's beam
+    templates, the fields of the strategy's plans on the prior), for processes forked from
+    this one: fields are a pure function of map and source, so a plan is the same either way."""
+    brain = Brain(0, mission)
+    brain.prepare()
+    release_threads()  # a process that forks has no thread but its own
+    _warm[mission.fields] = brain.cache
 
 
 @dataclass(frozen=True)
@@ -60,7 +77,7 @@ class AgentNode:
             if me not in (BASE, *range(mission.n_agents)):
                 log.error("node id %d: this run has agents 0..%d and the base -1", me, mission.n_agents - 1)
                 return 2
-            self.brain = self.role.make(me, mission)
+            self.brain = self.role.make(me, mission, _warm.get(mission.fields))
             self.brain.prepare()  # before we say we are up: the world then starts the trial
             bus.announce(keys.alive(self.role.name, me))
             self._turned = time.monotonic()

@@ -9,6 +9,7 @@ from typing import Protocol
 
 from agent.base_station import BaseStation
 from agent.brain import Brain
+from agent.fields import FieldCache
 from protocol.comms import BASE
 from protocol.messages import Command, Observation, RxBatch
 from protocol.mission import Mission
@@ -28,12 +29,12 @@ class Role:
     label: str  # how logs and the bus call it (`{me}`: its id)
     observes: bool  # steps on its Observation and RxBatch (else on the RxBatch alone)
     telemetry: bool  # publishes Telemetry for monitors
-    make: Callable[[int, Mission], Core]
+    make: Callable[[int, Mission, FieldCache | None], Core]  # (id, mission, fields marched already)
 
 
 AGENT = Role("agent", "agent {me}", observes=True, telemetry=True, make=Brain)
 BASE_STATION = Role(
-    "base", "base", observes=False, telemetry=False, make=lambda _me, mission: BaseStation(mission)
+    "base", "base", observes=False, telemetry=False, make=lambda _me, mission, _fields: BaseStation(mission)
 )
 
 

@@ -1,7 +1,8 @@
 """`relink run`: the whole distributed system for one trial, supervised.
 
-Router, world, radio, base and every agent are separate OS processes (started with
-`subprocess`, never forked from a process holding a session). The launcher watches them:
+Router, world, radio, base and every agent are separate OS processes, forked by a server
+that holds no session and has imported them (deploy.forkserver), or started with `subprocess`
+where it cannot; never forked from a process holding a session. The launcher watches them:
 the trial's result arrives on `sim/end`; a child that dies first ends the run with a message
 naming it and the tail of its log; Ctrl-C ends it too. Nothing is left running afterwards.
 """
@@ -23,6 +24,7 @@ from typing import TYPE_CHECKING
 
 from deploy.child_env import child_env
 from deploy.faults import due
+from deploy.forkserver import ForkedProcess, ForkServer
 from deploy.inproc import Trace, trial_world
 from deploy.trials import generate, solvable
 from protocol.codec import encode
@@ -84,7 +86,7 @@ def startup_allowance(n_agents: int) -> float:
 @dataclass
 class Child:
     name: str
-    proc: subprocess.Popen
+    proc: subprocess.Popen | ForkedProcess
     log: Path
     args: tuple[str, ...] = ()
     restarts: int = 0
@@ -95,19 +97,22 @@ class Supervisor:
     """The children of one run; `stop()` leaves none behind."""
 
     log_dir: Path
+    server: ForkServer | None = None  # forks the children where it can
     children: list[Child] = field(default_factory=list)
     expected: set[str] = field(default_factory=set)
 
     def start(self, name: str, args: Sequence[str], restarts: int = 0) -> Child:
         log = self.log_dir / f"{name}.log"
-        with open(log, "ab" if restarts else "wb") as fh:
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "deploy.cli", *args],
-                stdout=fh,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                env={**child_env(), "PYTHONUNBUFFERED": "1", SUPERVISED_ENV: str(os.getpid())},
-            )
+        proc = None if self.server is None else self.server.spawn(list(args), log, append=bool(restarts))
+        if proc is None:
+            with open(log, "ab" if restarts else "wb") as fh:
+                proc = subprocess.Popen(
+                    [sys.executable, "-m", "deploy.cli", *args],
+                    stdout=fh,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                    env=node_env(),
+                )
         child = Child(name, proc, log, tuple(args), restarts)
         self.children.append(child)
         return child
@@ -160,6 +165,12 @@ class Supervisor:
                 _wait_or(c.proc, 3.0, c.proc.kill)
         for c in self.children:
             c.proc.wait()
+        if self.server is not None:
+            self.server.close()
+
+
+def node_env() -> dict[str, str]:
+    return {**child_env(), "PYTHONUNBUFFERED": "1", SUPERVISED_ENV: str(os.getpid())}
 
 
 def ended(child: Child) -> str:
@@ -204,6 +215,22 @@ def launch(
         )
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)  # a plain `kill` cleans up like Ctrl-C
+    server = ForkServer(node_env()) if sys.platform == "linux" else None  # imports while we plan
+    try:
+        return _launch(config, options, progress, trace, server, start)
+    finally:
+        if server is not None:
+            server.close()
+
+
+def _launch(
+    config: RunConfig,
+    options: LaunchOptions,
+    progress: Callable[[int, int], None] | None,
+    trace: Trace | None,
+    server: ForkServer | None,
+    start: float,
+) -> TrialResult:
     scenario = generate(trial_world(config), config)
     keep_dir = options.out is not None
     run_dir = Path(options.out) if keep_dir else Path(tempfile.mkdtemp(prefix="relink-run-"))
@@ -214,7 +241,7 @@ def launch(
     run_id = options.run
     keys = Keys(run_id)
     ep = options.connect or options.listen
-    sup = Supervisor(run_dir)
+    sup = Supervisor(run_dir, server)
     router_args = ["router", "--listen", ep]
     secrets_dir = None
     if options.secure:
@@ -255,7 +282,8 @@ def launch(
             sup.start("router", router_args)
         with _launcher_bus(ep, keys, sup, secrets_dir, options) as bus:
             _start_world(sup, scenario, options, scenario_file, config_file, common)
-            _start_nodes(sup, scenario, config, common)
+            lost = {f.agent for t, f in options.timeline if lost_before_start(t, f)}
+            _start_nodes(sup, scenario, config, common, scenario_file, config_file, lost)
             judged = solvable(scenario, config)
             result = _supervise(bus, keys, sup, options, progress, trace, live)
         ok = True
@@ -268,8 +296,15 @@ def launch(
     return result.model_copy(update={"solvable": judged, "wall_s": time.perf_counter() - start})
 
 
-def _start_nodes(sup: Supervisor, scenario, config: RunConfig, common: Callable[[str], list[str]]) -> None:
-    """Radio, base and every agent, each its own process."""
+def lost_before_start(t: float, fault: Fault) -> bool:
+    """An agent-kill at t 0 is a robot lost before it is up: its process is killed as soon as
+    it exists, and the world told (see _supervise)."""
+    return t <= 0.0 and fault.kind == "agent-kill"
+
+
+def _start_nodes(sup: Supervisor, scenario, config: RunConfig, common: Callable[[str], list[str]],
+                 scenario_file: Path, config_file: Path, lost: set[int]) -> None:  # fmt: skip
+    """Radio, base and every agent, each its own process; the agents in `lost` killed at once."""
     air = config.radio
     radio_args = ["radio", "--seed", str(config.seed), "--loss", str(air.loss)]
     radio_args += ["--latency", str(air.latency)]
@@ -277,8 +312,12 @@ def _start_nodes(sup: Supervisor, scenario, config: RunConfig, common: Callable[
         radio_args += ["--bandwidth", str(air.bandwidth)]
     sup.start("radio", [*radio_args, *common("radio")])
     sup.start("base", ["base", *common(agent_user(BASE))])
+    if sup.server is not None:
+        sup.server.prepare(scenario_file, config_file)
     for i in range(len(scenario.agents)):
         sup.start(f"agent-{i}", ["agent", "--id", str(i), *common(agent_user(i))])
+        if i in lost:
+            sup.kill(f"agent-{i}")
 
 
 def _start_world(sup: Supervisor, scenario, options: LaunchOptions, scenario_file: Path, config_file: Path,
@@ -330,14 +369,8 @@ def _supervise(
     last_k = -1  # the last state taken (a state is said again after a bus outage)
     router_kill_at: float | None = None
 
-    # an agent-kill at t 0 is a robot lost before it is up: told to the world as one, below
-    def early(t: float, f: Fault) -> bool:
-        return t <= 0.0 and f.kind == "agent-kill"
-
-    for t, fault in options.timeline:
-        if early(t, fault):
-            sup.kill(f"agent-{fault.agent}")
-    timeline = [(t, f) for t, f in options.timeline if not early(t, f)]
+    # the agents lost before the start were killed as they started: told to the world below
+    timeline = [(t, f) for t, f in options.timeline if not lost_before_start(t, f)]
     recorder = None
     if options.record is not None:
         from deploy.recording import Recorder

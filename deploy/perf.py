@@ -274,8 +274,9 @@ def inprocess(
 
 # -- the distributed run --------------------------------------------------------------------
 def _children_peak_kb() -> dict[str, int]:
-    """Peak resident memory (VmHWM, kB) of each child of this process, keyed role:pid."""
-    me, out = os.getpid(), {}
+    """Peak resident memory (VmHWM, kB) of each descendant of this process (a run's nodes are
+    the children of its fork server), keyed role:pid."""
+    parents, peaks, cmds = {}, {}, {}
     for pid in os.listdir("/proc"):
         if not pid.isdigit():
             continue
@@ -285,10 +286,21 @@ def _children_peak_kb() -> dict[str, int]:
         except OSError:
             continue
         fields = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
-        if int(fields.get("PPid", "0")) != me or "VmHWM" not in fields:
-            continue
-        out[f"{_role(cmd)}:{pid}"] = int(fields["VmHWM"].split()[0])
-    return out
+        parents[int(pid)] = int(fields.get("PPid", "0"))
+        if "VmHWM" in fields:
+            peaks[int(pid)], cmds[int(pid)] = int(fields["VmHWM"].split()[0]), cmd
+
+    def descends(pid: int) -> bool:
+        seen = set()
+        while pid in parents and pid not in seen:
+            seen.add(pid)
+            pid = parents[pid]
+            if pid == me:
+                return True
+        return False
+
+    me = os.getpid()
+    return {f"{_role(cmds[pid])}:{pid}": kb for pid, kb in peaks.items() if descends(pid)}
 
 
 def _role(cmd: list[bytes]) -> str:

@@ -10,7 +10,6 @@ resolution).
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from agent.chain import ChainPlan, plan_chain
 from agent.fields import FieldCache
@@ -84,6 +83,8 @@ def _on_routes(world: WorldMap, config: RunConfig, rng, cache: FieldCache, keep_
     """The paper profile: the openings anywhere, then each closure a door on the route a chain
     takes at that moment, and each obstacle across that route at a narrow point of it (a
     doorway, a corridor), so that every change forces the next route elsewhere."""
+    from scipy import ndimage  # here: the default profile's trials (and every `relink run`) need none
+
     closures, openings = door_changes(world, config)
     doors_now = {d.name: d.open for d in world.doors}
     opened = _pick(rng, sorted(n for n, o in doors_now.items() if not o), openings)

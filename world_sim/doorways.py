@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from protocol.grid import OccupancyGrid
 from world_sim.worldfile import MIN_DOOR_CELLS
@@ -48,6 +47,8 @@ def _runs(line: np.ndarray, lo: int, hi: int) -> list[tuple[int, int]]:
 def _separates(occ: np.ndarray, r0: int, r1: int, c0: int, c1: int, margin: int) -> bool:
     """Closing rows r0..r1 x cols c0..c1 leaves its two sides (cols c0-1, c1+1) unconnected
     within `margin` cells of it."""
+    from scipy import ndimage  # here: loading it costs every process a third of a second
+
     top, left = max(r0 - margin, 0), max(c0 - margin, 0)
     window = occ[top : r1 + margin + 1, left : c1 + margin + 1].copy()
     window[r0 - top : r1 - top + 1, c0 - left : c1 - left + 1] = True
