@@ -10,10 +10,10 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from procs import free_endpoint
 
 from deploy.forkserver import ForkServer
 from deploy.launcher import Supervisor, node_env
-from procs import free_endpoint
 
 
 @pytest.fixture
