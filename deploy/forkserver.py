@@ -183,11 +183,10 @@ def set_command_line(args: list[str]) -> None:
     ctypes.memmove(start, data.ljust(room, b"\0"), room)
 
 
-def _child(args: list[str], log: str, append: bool) -> int:
-    """In the forked child: become `python -m deploy.cli ARGS`."""
+def _child(args: list[str], fd: int) -> int:
+    """In the forked child: become `python -m deploy.cli ARGS`, its output on `fd` (its log)."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    fd = os.open(log, os.O_WRONLY | os.O_CREAT | (os.O_APPEND if append else os.O_TRUNC), 0o644)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
     os.close(fd)
@@ -261,11 +260,17 @@ def serve() -> int:
         if not _one_thread():
             report({"pid": None, "why": "more than one thread"})
             continue
+        try:  # opened here, so that the log is there when the launcher hears of the child
+            flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if request["append"] else os.O_TRUNC)
+            log = os.open(request["log"], flags, 0o644)
+        except OSError as exc:
+            report({"pid": None, "why": str(exc)})
+            continue
         pid = os.fork()
         if pid == 0:
             code = 1
             try:
-                code = _child(request["args"], request["log"], request["append"])
+                code = _child(request["args"], log)
             finally:
                 logging.shutdown()
                 for stream in (sys.stdout, sys.stderr):
@@ -274,6 +279,7 @@ def serve() -> int:
                     except (OSError, ValueError):
                         pass
                 os._exit(code)
+        os.close(log)
         running.add(pid)
         report({"pid": pid})
 

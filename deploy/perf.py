@@ -308,7 +308,7 @@ def _role(cmd: list[bytes]) -> str:
     for role in ("router", "world", "radio", "base", "agent"):
         if role in words:
             return role
-    return "other"
+    return "forkserver" if "deploy.forkserver" in words else "other"
 
 
 def distributed(

@@ -68,7 +68,7 @@ def test_bench_perf_json_has_every_figure():
     assert d["ticks"] > 1 and d["ticks_per_s"] > 0
     assert d["tick_interval"]["n"] == d["ticks"] - 1 and d["first_tick_interval_ms"] > 0
     assert all(d["bus_bytes_per_agent_tick"][kind] > 0 for kind in ("tx", "rx", "obs"))
-    assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent"}
+    assert set(d["peak_rss_mb"]) == {"router", "world", "radio", "base", "agent", "forkserver"}
     assert 0 < d["end_to_end_s"] < 300  # a whole `relink run` of the same trial
     for name in ("distance_field", "alg1_cold"):
         assert all(k[name][b]["median_ms"] > 0 for b in ("skfmm", "fast"))
