@@ -53,6 +53,7 @@ class Belief:
     def __init__(self, prior: OccupancyGrid, watch: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.prior = prior
         self.stamps: dict[Cell, Stamp] = {}
+        self._known = np.zeros(prior.shape, dtype=bool)  # the cells of `stamps`, as an array
         self._said: dict[Cell, bytes] = {}  # each stamp as the digest reads it, made once
         # cells worth a record even when seen as believed (doors: "looked at, still closed"
         # is news for a team that must not take an unseen door for an open one)
@@ -80,6 +81,13 @@ class Belief:
         return self._grid
 
     @property
+    def known(self) -> np.ndarray:
+        """Where a record is held (read only): the cells `grid` shows as seen, not as prior."""
+        view = self._known.view()
+        view.setflags(write=False)
+        return view
+
+    @property
     def digest(self) -> str:
         """Digest of the records held: equal digests, equal information. Each record's text
         is made as it arrives: the digest is asked for after every change, of thousands."""
@@ -104,6 +112,8 @@ class Belief:
                 self.held[o] = t
             old = self.stamps.get((r, c))
             if old is None or st > old:
+                if old is None:
+                    self._known[r, c] = True
                 if old is None and self._watch[r, c]:
                     self._watch[r, c] = False  # confirmed: no need to record it again
                     self._watch_centres = None

@@ -21,6 +21,7 @@ from agent.assignment import assign
 from agent.existence import min_chain
 from agent.fields import FieldCache, regions, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
+from protocol.comms import linked
 from protocol.geometry import distance, line_of_sight, polyline_length
 from protocol.grid import OccupancyGrid
 
@@ -319,28 +320,68 @@ def chain_feasible(
     cache: FieldCache | None = None,
     vias: Sequence[Point] = (),
 ) -> bool:
-    """Whether `plan_chain` with these arguments is ok, at one field per map where it can be
+    """Whether `plan_chain` with these arguments is ok (see `feasible_chain`)."""
+    return feasible_chain(grid, agents, base, goal, c_range, cache, vias) is not None
+
+
+def feasible_chain(
+    grid: OccupancyGrid,
+    agents: Mapping[int, Point],
+    base: Point,
+    goal: Point,
+    c_range: float,
+    cache: FieldCache | None = None,
+    vias: Sequence[Point] = (),
+) -> tuple[Point, ...] | None:
+    """The goals (chain order, the last the mission goal) of the chain `plan_chain` with these
+    arguments forms, or None where it forms none; at one field per map where that can be
     told without the others: the march reaches exactly the 4-connected free region of its
     source, so with every agent in the region of every goal every cost is finite, and the
     assignment exists as soon as there are agents enough. Otherwise Alg. 1 decides."""
     cache = cache or FieldCache()
     found = chain_goals(grid, base, goal, c_range, len(agents), vias, cache)
     if not found.ok:
-        return False
-    if len(agents) >= len(found.goals) and one_region(grid, [*found.goals, *agents.values()], cache):
-        return True
-    return plan_chain(grid, agents, base, goal, c_range, cache, vias).ok
+        return None
+    if formable(grid, found.goals, agents, cache):
+        return found.goals
+    plan = plan_chain(grid, agents, base, goal, c_range, cache, vias)
+    return plan.goals if plan.ok else None
+
+
+def formable(
+    grid: OccupancyGrid, goals: Sequence[Point], agents: Mapping[int, Point], cache: FieldCache
+) -> bool:
+    """Whether these agents can take these goals, by the short proof: agents enough, and every
+    goal and agent in one free region, so that every assignment has its paths."""
+    return len(agents) >= len(goals) and one_region(grid, [*goals, *agents.values()], cache)
+
+
+def chain_stands(
+    grid: OccupancyGrid,
+    goals: Sequence[Point],
+    agents: Mapping[int, Point],
+    base: Point,
+    c_range: float,
+    cache: FieldCache,
+) -> bool:
+    """Whether a chain found on another map (its goals, as `feasible_chain` gave them) is one
+    on this map that these agents can form: every hop in range and in sight, and `formable`.
+    A map that changed away from the chain (a door elsewhere, cells seen, a robot moved) keeps
+    it, and knowing so marches no field."""
+    hops = zip((base, *goals[:-1]), goals, strict=True)
+    return all(linked(grid, a, b, c_range) for a, b in hops) and formable(grid, goals, agents, cache)
 
 
 def one_region(grid: OccupancyGrid, points: Sequence[Point], cache: FieldCache) -> bool:
     """Whether the points are free and in one 4-connected free region of the grid: the
     region a field's march from any of them reaches, so a path joins every two of them."""
     labels = regions(grid, cache)
-    found = set()
-    for p in points:
-        row, col = grid.cell_of(*p)
-        found.add(int(labels[row, col]) if grid.in_bounds(row, col) else 0)
-    return len(found) == 1 and 0 not in found
+    rows, cols = grid.cells_of(np.asarray(points, dtype=float).reshape(-1, 2))
+    ny, nx = grid.shape
+    if not len(rows) or not ((rows >= 0) & (rows < ny) & (cols >= 0) & (cols < nx)).all():
+        return False
+    found = labels[rows, cols]
+    return bool(found[0] != 0 and (found == found[0]).all())
 
 
 class LazyPaths(Mapping):

@@ -15,6 +15,7 @@ Three kinds of figure, each from a function that returns plain numbers:
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import statistics
@@ -342,7 +343,7 @@ def distributed(
     radio_ms: list[float] = []
     volume = {"tx": 0, "rx": 0, "obs": 0}
     peaks: dict[str, int] = {}
-    polled = 0.0
+    polled = -math.inf
     with Bus("perf", [ep], credentials=Credentials.load(secrets / "monitor.cred")) as bus:
         bus.subscribe(keys.tick(), "tick")
         bus.subscribe(keys.radio_rx("*"), "rx")
@@ -352,12 +353,12 @@ def distributed(
         bus.subscribe(keys.end(), "end")
         while True:
             d = bus.recv(timeout=120)
-            now = time.perf_counter()
-            if now - polled > 1.0:
+            if time.monotonic() - polled > 1.0:
                 peaks.update(_children_peak_kb())
-                polled = now
+                polled = time.monotonic()
             if d is None or d.tag == "end":
                 break
+            now = d.at  # when it arrived: with dozens of agents this reader falls behind
             if d.tag in volume:
                 volume[d.tag] += len(d.payload)
             if d.tag == "tick":
@@ -368,7 +369,7 @@ def distributed(
             elif d.tag == "links":
                 radio_ms.append(decode(d.payload, LinkGraph).latency_ms)
         peaks.update(_children_peak_kb())
-        end = time.perf_counter()
+        end = d.at if d is not None else time.monotonic()
     runner.join()
     ticks = len(tick_at)
     lat = [last_rx[k] - tick_at[k] for k in tick_at if k in last_rx]

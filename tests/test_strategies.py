@@ -462,7 +462,9 @@ def test_a_prepared_brain_marches_the_prior_plans_before_its_first_step_and_step
         assert ahead >= 2  # the deployment plan on the prior: the goal's field and a relay goal's
         inbox = RxBatch(k=0, agent=me, frames=[])
         assert prepared.step(observations[me], inbox) == cold.step(observations[me], inbox)
-        assert prepared.cache.computed == cold.cache.computed  # the same fields, only earlier
+        # the same fields, only earlier, or fewer: the chain found on the prior stands for the
+        # first conclusion test, which then marches nothing
+        assert prepared.cache.computed <= cold.cache.computed
         assert prepared.strategy.team.deployment() == cold.strategy.team.deployment()
 
 

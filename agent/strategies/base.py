@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from agent.chain import ChainPlan, chain_feasible, plan_chain
+from agent.chain import ChainPlan, chain_stands, feasible_chain, plan_chain
 from agent.motion import PathFollower
 from agent.strategies.legs import Leg
 from protocol.messages import AgentStatus, GroupPlan
@@ -58,12 +58,15 @@ class Strategy:
                 return plan
         return plan
 
-    def chain_feasible(self, positions, grid) -> bool:
-        """`chain_plan(positions, grid).ok`, cheaper where it can be (see agent.chain)."""
+    def feasible_chain(self, positions, grid, witness=None) -> tuple | None:
+        """The goals of the chain `chain_plan(positions, grid)` forms, or None where it forms
+        none (see agent.chain.feasible_chain); `witness`, the goals of a chain found before:
+        where it still stands on this map for these agents, it is the answer, unmarched."""
         m = self.brain.mission
-        return chain_feasible(
-            grid, positions, m.base, m.goal, m.team.c_range, self.brain.cache, m.door_centres
-        )
+        c, cache = m.team.c_range, self.brain.cache
+        if witness is not None and chain_stands(grid, witness, positions, m.base, c, cache):
+            return witness
+        return feasible_chain(grid, positions, m.base, m.goal, c, cache, m.door_centres)
 
     def follow(self, plan: ChainPlan) -> None:
         self.plan = plan

@@ -44,6 +44,13 @@ class GroupStrategy(Strategy):
         self.groups_seen = 1  # groups my information showed at the last planning step
         self._own: tuple[tuple | None, int, GroupPlan | None] = (None, -(10**9), None)  # key, tick, plan
         self._no_chain: Memo[bool] = Memo(0)
+        self._witness: tuple | None = None  # the goals of the chain the last test found
+
+    def prepare(self) -> None:
+        """The chain on the prior, everyone at the start: the first conclusion test's witness
+        (the optimistic belief of tick 0 mostly keeps it standing)."""
+        m = self.brain.mission
+        self._witness = self.feasible_chain(dict(enumerate(m.start)), m.prior)
 
     @property
     def legs(self) -> list[Leg]:
@@ -139,7 +146,13 @@ class GroupStrategy(Strategy):
         cells on that map is never missed."""
         grid, positions = self.conclusion_inputs()
         key = (grid.digest, tuple(sorted(positions.items())))
-        return not self._no_chain.get(key, lambda: self.chain_feasible(positions, grid))
+        return self._no_chain.get(key, lambda: self._no_chain_on(grid, positions))
+
+    def _no_chain_on(self, grid: OccupancyGrid, positions: dict) -> bool:
+        """The test, on the chain last found: a belief that changed away from it (cells seen
+        elsewhere, the agents moved) keeps it, and it is not looked for again."""
+        self._witness = self.feasible_chain(positions, grid, self._witness)
+        return self._witness is None
 
     def conclusion_inputs(self) -> tuple[OccupancyGrid, dict]:
         b = self.brain

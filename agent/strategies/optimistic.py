@@ -27,16 +27,25 @@ class OptimisticBelief:
         are its own)."""
         mine = stamps is None
         key = (grid.digest, self.brain.belief.digest if mine else len(stamps))
-        return self._grids.get(key, lambda: self._open(grid, self.brain.belief.stamps if mine else stamps))
+        return self._grids.get(key, lambda: self._open(grid, *self._looked_at(stamps)))
 
-    def _open(self, grid: OccupancyGrid, stamps: dict) -> OccupancyGrid:
-        rows, cols, cells, starts, sizes = self._door_index()
+    def _looked_at(self, stamps: dict | None) -> tuple[np.ndarray, np.ndarray]:
+        """Per door cell: held a record at all, and a record of it free (`stamps`, or mine)."""
+        rows, cols, cells, _, _ = self._door_index()
+        if stamps is None:  # my belief's grid shows each record held where one is
+            belief = self.brain.belief
+            known = belief.known[rows, cols]
+            return known, known & ~belief.grid.occupied[rows, cols]
         seen = [stamps.get(cell) for cell in cells]
         known = np.fromiter((st is not None for st in seen), bool, len(seen))
         seen_free = np.fromiter((st is not None and not st.occupied for st in seen), bool, len(seen))
+        return known, seen_free
+
+    def _open(self, grid: OccupancyGrid, known: np.ndarray, seen_free: np.ndarray) -> OccupancyGrid:
+        rows, cols, _, starts, sizes = self._door_index()
         # door by door, spread back over its cells: looked at at all, seen free anywhere
-        door_known = np.repeat(np.logical_or.reduceat(known, starts), sizes) if len(seen) else known
-        door_free = np.repeat(np.logical_or.reduceat(seen_free, starts), sizes) if len(seen) else known
+        door_known = np.repeat(np.logical_or.reduceat(known, starts), sizes) if len(known) else known
+        door_free = np.repeat(np.logical_or.reduceat(seen_free, starts), sizes) if len(known) else known
         shut = door_known & ~door_free
         opened = ~door_known | (door_free & ~known)
         out = grid

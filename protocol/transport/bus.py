@@ -14,7 +14,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 import zenoh
@@ -55,6 +55,7 @@ class Delivery:
     payload: bytes = b""
     alive: bool = True
     cut: bool = False
+    at: float = field(default_factory=time.monotonic)  # when it arrived (a busy reader takes it later)
 
 
 CUT_GRACE_S = 0.25  # a token's loss and its router's: reported within this of each other

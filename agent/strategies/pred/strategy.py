@@ -35,6 +35,7 @@ class PredStrategy(GroupStrategy):
 
     def prepare(self) -> None:
         self.team.deployment()
+        super().prepare()
 
     def handshake(self, group: set[int]) -> Point | None:
         return self.meeting.step(group)
