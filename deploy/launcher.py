@@ -284,8 +284,8 @@ def _launch(
             _start_world(sup, scenario, options, scenario_file, config_file, common)
             lost = {f.agent for t, f in options.timeline if lost_before_start(t, f)}
             _start_nodes(sup, scenario, config, common, scenario_file, config_file, lost)
-            judged = solvable(scenario, config)
             result = _supervise(bus, keys, sup, options, progress, trace, live)
+            judged = solvable(scenario, config)  # while the nodes end: they start faster without it
         ok = True
     finally:
         if live is not None:

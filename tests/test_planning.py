@@ -17,6 +17,8 @@ from agent.chain import (
     NOT_ENOUGH_AGENTS,
     UNREACHABLE,
     chain_feasible,
+    chain_stands,
+    feasible_chain,
     plan_chain,
 )
 from agent.fields import FieldCache, distance_field, reach, value_at
@@ -404,6 +406,40 @@ def test_chain_feasible_is_plan_chain_ok():
                 assert chain_feasible(grid, agents, w.base, w.goal, 30.0, cache) == ok
                 answers.add((ok, cache.computed == 1))  # one field: told without Alg. 1
     assert {(True, True), (False, False)} <= answers
+
+
+def test_a_chain_found_stands_on_a_map_changed_away_from_it_and_falls_with_a_change_across_it():
+    """The conclusion test's witness. The open corridor: the chain runs along it. Walls drawn
+    in the rooms north of it, and the agents moved, leave it standing (no field is marched to
+    know); a wall across the corridor cuts a hop, and an agent shut in a box cannot take a
+    goal: then it does not stand, and the test looks for a chain again."""
+    from scenes import BASE, GOAL, corridor_cut
+
+    g = corridor_cut()
+    occ = g.occupied.copy()
+    occ[1:10, 80:81] = False  # the fire door open
+    open_corridor = OccupancyGrid(occ, g.resolution)
+    agents = {i: (4.0 + 2 * i, 3.0) for i in range(6)}
+    cache = FieldCache()
+    goals = feasible_chain(open_corridor, agents, BASE, GOAL, 30.0, cache)
+    assert goals is not None and goals[-1] == GOAL and len(goals) <= len(agents)
+
+    rooms = occ.copy()
+    rooms[30:40, 20:30] = True  # furniture in room 1
+    moved = {i: (x + 10.0, y) for i, (x, y) in agents.items()}
+    cache = FieldCache()
+    assert chain_stands(OccupancyGrid(rooms, g.resolution), goals, moved, BASE, 30.0, cache)
+    assert cache.computed == 0
+
+    across = occ.copy()
+    across[1:10, 100:101] = True  # a wall across the corridor at x = 50 m
+    assert not chain_stands(OccupancyGrid(across, g.resolution), goals, agents, BASE, 30.0, FieldCache())
+    boxed = occ.copy()
+    boxed[36:45, 46:55] = True
+    boxed[37:44, 47:54] = False  # a sealed box in room 2, round (25, 20)
+    grid = OccupancyGrid(boxed, g.resolution)
+    assert chain_stands(grid, goals, agents, BASE, 30.0, FieldCache())
+    assert not chain_stands(grid, goals, {**agents, 0: (25.0, 20.0)}, BASE, 30.0, FieldCache())
 
 
 def _descent_in_python(field: np.ndarray, grid: OccupancyGrid, start) -> list:
