@@ -1,8 +1,9 @@
 """relink's compiled parts, the inner loops of planning and sensing: the `fast` field
 backend's march (agent/_fmm.c), a path's descent on a field (agent/_descent.c), the free
-regions of a grid (agent/_regions.c), the fewest robots a chain needs (agent/_hops.c), line of
-sight (protocol/_los.c, the walk in protocol/_supercover.h) and the lidar's beams
-(protocol/_lidar.c). Everything else is declared in pyproject.toml."""
+regions of a grid (agent/_regions.c), the fewest robots a chain needs (agent/_hops.c), Alg. 1's
+relay goals (agent/_relays.c), line of sight (protocol/_los.c, the walk in
+protocol/_supercover.h) and the lidar's beams (protocol/_lidar.c). Everything else is declared
+in pyproject.toml."""
 
 from setuptools import Extension, setup
 
@@ -17,6 +18,7 @@ setup(
         Extension("agent._descent", ["agent/_descent.c"], extra_compile_args=FLAGS),
         Extension("agent._regions", ["agent/_regions.c"], extra_compile_args=FLAGS),
         Extension("agent._hops", ["agent/_hops.c"], extra_compile_args=FLAGS, depends=WALK),
+        Extension("agent._relays", ["agent/_relays.c"], extra_compile_args=FLAGS, depends=WALK),
         Extension("protocol._los", ["protocol/_los.c"], extra_compile_args=FLAGS, depends=WALK),
         Extension("protocol._lidar", ["protocol/_lidar.c"], extra_compile_args=FLAGS),
     ]

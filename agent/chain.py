@@ -17,12 +17,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from agent import _relays
 from agent.assignment import assign
 from agent.existence import min_chain
 from agent.fields import FieldCache, regions, value_at, values_at
 from agent.paths import Point, plan_path, shortcut
 from protocol.comms import linked
-from protocol.geometry import distance, line_of_sight, polyline_length
+from protocol.geometry import distance, polyline_length
 from protocol.grid import OccupancyGrid
 
 # weight (1/m) of the squared distances that break ties between assignments of equal total
@@ -87,23 +88,22 @@ def relay_goals(grid: OccupancyGrid, path: list[Point], c_range: float, limit: i
     """Greedy farthest-visible relay placement along the chain path (fewest relays).
 
     From the base, each next goal is the point farthest along the path that is within
-    c_range of and in line of sight with the previous one; the last is the path's end.
+    c_range of and in line of sight with the previous one (a sample of the path every half
+    cell, or the exact point where the path leaves the range disc); the last is the path's
+    end. Compiled (agent/_relays.c), step for step the rule tests/test_planning.py states.
     """
     pos, arc = _densify(path, grid.resolution / 2.0)
-    cur, cur_s = _at(pos, 0), 0.0
-    goals: list[Point] = []
-    end = _at(pos, -1)
-    while True:
-        if distance(cur, end) <= c_range and line_of_sight(grid, cur, end):
-            goals.append(end)
-            return ChainGoals(tuple(path), tuple(goals))
-        nxt = _farthest_visible(grid, pos, arc, cur, cur_s, c_range)
-        if nxt is None:
-            return ChainGoals(tuple(path), reason=LINE_OF_SIGHT)
-        cur, cur_s = nxt
-        goals.append(cur)
-        if len(goals) >= limit:  # the goal itself still needs one more agent
-            return ChainGoals(tuple(path), reason=NOT_ENOUGH_AGENTS)
+    ny, nx = grid.shape
+    x0, y0 = map(float, grid.origin)
+    status, goals = _relays.goals(
+        grid.flat_occupied, ny, nx, x0, y0, float(grid.resolution), np.ascontiguousarray(pos),
+        np.ascontiguousarray(arc), len(pos), float(c_range), int(limit), math.hypot,
+    )  # fmt: skip
+    if status == 1:
+        return ChainGoals(tuple(path), reason=LINE_OF_SIGHT)
+    if status == 2:
+        return ChainGoals(tuple(path), reason=NOT_ENOUGH_AGENTS)
+    return ChainGoals(tuple(path), tuple(goals))
 
 
 def _densify(path: list[Point], step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -127,66 +127,6 @@ def _densify(path: list[Point], step: float) -> tuple[np.ndarray, np.ndarray]:
     inner = a + f[:, None] * (b - a)
     arc = np.cumsum(np.concatenate([[0.0], np.repeat(steps, n)]))  # in order, as `+=` did
     return np.concatenate([ends[:1], inner]), arc
-
-
-def _at(pos: np.ndarray, i: int) -> Point:
-    """Sample i as a point of Python floats (what line of sight reads fastest)."""
-    return (float(pos[i, 0]), float(pos[i, 1]))
-
-
-def _circle_exit(a: Point, b: Point, centre: Point, r: float) -> Point | None:
-    """Farthest point of segment a->b within distance r of centre, if the segment leaves the disc."""
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    fx, fy = a[0] - centre[0], a[1] - centre[1]
-    qa = dx * dx + dy * dy
-    if qa == 0:
-        return None
-    qb = 2 * (fx * dx + fy * dy)
-    qc = fx * fx + fy * fy - r * r
-    disc = qb * qb - 4 * qa * qc
-    if disc < 0:
-        return None
-    t = (-qb + math.sqrt(disc)) / (2 * qa)
-    if not 0.0 <= t <= 1.0:
-        return None
-    for _ in range(60):  # never a hair beyond the range, whatever the rounding
-        p = (a[0] + t * dx, a[1] + t * dy)
-        if distance(centre, p) <= r:
-            return p
-        t -= 1e-12 + 1e-9 * t
-    return None
-
-
-def _farthest_visible(grid, pos, arc, cur, cur_s, c_range):
-    """The farthest point ahead on the path in range and in sight of `cur`, scanning the
-    stretch before the path first leaves the range disc; None when not even the next
-    sample qualifies (`pos`: the path's samples, `arc`: their arc lengths). Galloping keeps
-    it to O(log n) line-of-sight checks."""
-    start = int(np.searchsorted(arc, cur_s + 1e-9, side="left"))
-    if start >= len(pos):
-        return None
-    d = np.hypot(pos[start:, 0] - cur[0], pos[start:, 1] - cur[1])
-    outside = np.nonzero(d > c_range)[0]
-    stop = start + (int(outside[0]) if outside.size else len(d))  # first sample out of range
-    if stop == start or not line_of_sight(grid, cur, _at(pos, start)):
-        return None
-    ok, step = start, 1
-    while ok + step < stop and line_of_sight(grid, cur, _at(pos, ok + step)):
-        ok += step
-        step *= 2
-    hi = min(ok + step, stop)
-    while hi - ok > 1:
-        mid = (ok + hi) // 2
-        if line_of_sight(grid, cur, _at(pos, mid)):
-            ok = mid
-        else:
-            hi = mid
-    if ok + 1 == stop and stop < len(pos):
-        # the path leaves the disc next: its exact crossing point beats the last sample
-        p = _circle_exit(_at(pos, ok), _at(pos, stop), cur, c_range)
-        if p is not None and line_of_sight(grid, cur, p):
-            return p, float(arc[ok]) + distance(_at(pos, ok), p)
-    return _at(pos, ok), float(arc[ok])
 
 
 def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache, fewest=True) -> ChainGoals:

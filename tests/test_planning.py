@@ -16,10 +16,13 @@ from agent.chain import (
     NO_PATH,
     NOT_ENOUGH_AGENTS,
     UNREACHABLE,
+    ChainGoals,
+    _densify,
     chain_feasible,
     chain_stands,
     feasible_chain,
     plan_chain,
+    relay_goals,
 )
 from agent.fields import FieldCache, distance_field, reach, value_at
 from agent.paths import descend, plan_path, shortcut
@@ -440,6 +443,113 @@ def test_a_chain_found_stands_on_a_map_changed_away_from_it_and_falls_with_a_cha
     grid = OccupancyGrid(boxed, g.resolution)
     assert chain_stands(grid, goals, agents, BASE, 30.0, FieldCache())
     assert not chain_stands(grid, goals, {**agents, 0: (25.0, 20.0)}, BASE, 30.0, FieldCache())
+
+
+def _relay_goals_in_python(grid: OccupancyGrid, path: list, c_range: float, limit: int) -> ChainGoals:
+    """The rule `relay_goals` states, in Python: the reference for the compiled one."""
+    pos, arc = _densify(path, grid.resolution / 2.0)
+    cur, cur_s = _at(pos, 0), 0.0
+    goals: list = []
+    end = _at(pos, -1)
+    while True:
+        if distance(cur, end) <= c_range and line_of_sight(grid, cur, end):
+            goals.append(end)
+            return ChainGoals(tuple(path), tuple(goals))
+        nxt = _farthest_visible(grid, pos, arc, cur, cur_s, c_range)
+        if nxt is None:
+            return ChainGoals(tuple(path), reason=LINE_OF_SIGHT)
+        cur, cur_s = nxt
+        goals.append(cur)
+        if len(goals) >= limit:  # the goal itself still needs one more agent
+            return ChainGoals(tuple(path), reason=NOT_ENOUGH_AGENTS)
+
+
+def _at(pos: np.ndarray, i: int) -> tuple:
+    """Sample i as a point of Python floats (what line of sight reads fastest)."""
+    return (float(pos[i, 0]), float(pos[i, 1]))
+
+
+def _circle_exit(a, b, centre, r):
+    """Farthest point of segment a->b within distance r of centre, if the segment leaves the disc."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    fx, fy = a[0] - centre[0], a[1] - centre[1]
+    qa = dx * dx + dy * dy
+    if qa == 0:
+        return None
+    qb = 2 * (fx * dx + fy * dy)
+    qc = fx * fx + fy * fy - r * r
+    disc = qb * qb - 4 * qa * qc
+    if disc < 0:
+        return None
+    t = (-qb + math.sqrt(disc)) / (2 * qa)
+    if not 0.0 <= t <= 1.0:
+        return None
+    for _ in range(60):  # never a hair beyond the range, whatever the rounding
+        p = (a[0] + t * dx, a[1] + t * dy)
+        if distance(centre, p) <= r:
+            return p
+        t -= 1e-12 + 1e-9 * t
+    return None
+
+
+def _farthest_visible(grid, pos, arc, cur, cur_s, c_range):
+    """The farthest point ahead on the path in range and in sight of `cur`, scanning the
+    stretch before the path first leaves the range disc; None when not even the next
+    sample qualifies (`pos`: the path's samples, `arc`: their arc lengths). Galloping keeps
+    it to O(log n) line-of-sight checks."""
+    start = int(np.searchsorted(arc, cur_s + 1e-9, side="left"))
+    if start >= len(pos):
+        return None
+    d = np.hypot(pos[start:, 0] - cur[0], pos[start:, 1] - cur[1])
+    outside = np.nonzero(d > c_range)[0]
+    stop = start + (int(outside[0]) if outside.size else len(d))  # first sample out of range
+    if stop == start or not line_of_sight(grid, cur, _at(pos, start)):
+        return None
+    ok, step = start, 1
+    while ok + step < stop and line_of_sight(grid, cur, _at(pos, ok + step)):
+        ok += step
+        step *= 2
+    hi = min(ok + step, stop)
+    while hi - ok > 1:
+        mid = (ok + hi) // 2
+        if line_of_sight(grid, cur, _at(pos, mid)):
+            ok = mid
+        else:
+            hi = mid
+    if ok + 1 == stop and stop < len(pos):
+        # the path leaves the disc next: its exact crossing point beats the last sample
+        p = _circle_exit(_at(pos, ok), _at(pos, stop), cur, c_range)
+        if p is not None and line_of_sight(grid, cur, p):
+            return p, float(arc[ok]) + distance(_at(pos, ok), p)
+    return _at(pos, ok), float(arc[ok])
+
+
+def test_the_compiled_relay_goals_are_the_python_rule_to_the_bit():
+    """Chain paths on the office maps (shortest paths between free cells, the base-to-goal
+    path among them) at ranges from a few metres to the map's size, and every limit the
+    planner uses: the same goals, to the last bit, and the same reason where there are none."""
+    rng = np.random.default_rng(11)
+    reasons = set()
+    for scenario, grid in office_grids(range(2)):
+        w = scenario.world
+        free = np.argwhere(~grid.occupied)
+        ends = [(w.base, w.goal)] + [
+            tuple(grid.center_of(int(r), int(c)) for r, c in free[rng.integers(len(free), size=2)])
+            for _ in range(12)
+        ]
+        paths = [[w.base, w.goal]]  # straight through the walls: no line of sight on the way
+        for a, b in ends:
+            path = plan_path(distance_field(grid, b), grid, a, b)
+            if path is not None:
+                paths.append(shortcut(grid, list(path)))
+        for path in paths:
+            for c_range in (2.5, 7.3, 15.0, 30.0, 80.0):
+                for limit in (1, 3, 7, 10**6):
+                    want = _relay_goals_in_python(grid, list(path), c_range, limit)
+                    got = relay_goals(grid, list(path), c_range, limit)
+                    assert got == want, (path[0], path[-1], c_range, limit)
+                    reasons.add(got.reason)
+    assert reasons == {None, LINE_OF_SIGHT, NOT_ENOUGH_AGENTS}
 
 
 def _descent_in_python(field: np.ndarray, grid: OccupancyGrid, start) -> list:
