@@ -88,7 +88,7 @@ def run_router(
     parent = os.getppid()
     try:
         while not stopped:
-            time.sleep(0.2)
+            time.sleep(0.05)  # a stop is taken within this
             if launcher == str(parent) and os.getppid() != parent:
                 break  # the launcher is gone: nobody else will stop this router
     finally:
