@@ -281,8 +281,8 @@ def test_the_radio_killed_mid_trial_is_restarted_and_the_trial_goes_on(tmp_path)
     world's part of the result (the Full team does not depend on one tick of frames) is the
     one of an undisturbed run."""
     ep, out = free_endpoint(), tmp_path / "run"
-    run = start("run", "--seed", "8", "--strategy", "full", "--listen", ep, "--out", str(out), "--json")
-    try:
+    run = start("run", "--seed", "12", "--strategy", "full", "--listen", ep, "--out", str(out), "--json")
+    try:  # seed 12: 180-200 ticks, so that the kill lands mid-trial on a fast machine too
         _started(out / "logs")
         time.sleep(0.5)
         os.kill(_pid_of(ep, "radio"), signal.SIGKILL)
@@ -294,7 +294,7 @@ def test_the_radio_killed_mid_trial_is_restarted_and_the_trial_goes_on(tmp_path)
     assert "the radio was killed by signal 9; restarting it" in run_err
     world_log = (out / "logs" / "world.log").read_text()
     assert "no command from" not in world_log  # nobody stalled: the world waited
-    inproc = relink("run", "--inproc", "--seed", "8", "--strategy", "full", "--json")
+    inproc = relink("run", "--inproc", "--seed", "12", "--strategy", "full", "--json")
     got, want = without_wall(json.loads(run_out)), without_wall(json.loads(inproc.stdout))
     got.pop("faults", None)  # a restart the world noticed is recorded there
     assert got == want
@@ -307,8 +307,8 @@ def test_the_router_killed_mid_trial_is_restarted_and_the_result_is_the_undistur
     is back and has them say again what the outage may have lost; Pred's result (a strategy
     whose every step depends on the frames heard) is the in-process one, field for field."""
     ep, out = free_endpoint(), tmp_path / "run"
-    run = start("run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json")
-    try:
+    run = start("run", "--seed", "12", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json")
+    try:  # seed 12: 180-200 ticks, so that the kill lands mid-trial on a fast machine too
         _started(out / "logs")
         time.sleep(1.0)
         os.kill(_pid_of(ep, "router"), signal.SIGKILL)
@@ -323,7 +323,7 @@ def test_the_router_killed_mid_trial_is_restarted_and_the_result_is_the_undistur
     assert "no command from" not in world_log and "is gone" not in world_log  # nobody stalled or lost
     got = json.loads(run_out)
     assert [f["kind"] for f in got.pop("faults")] == ["bus-back"]
-    inproc = relink("run", "--inproc", "--seed", "8", "--strategy", "pred", "--json")
+    inproc = relink("run", "--inproc", "--seed", "12", "--strategy", "pred", "--json")
     want = without_wall(json.loads(inproc.stdout))
     assert "faults" not in want
     assert without_wall(got) == want
