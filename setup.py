@@ -14,7 +14,7 @@ WALK = ["protocol/_supercover.h"]
 
 setup(
     ext_modules=[
-        Extension("agent._fmm", ["agent/_fmm.c"], extra_compile_args=FLAGS),
+        Extension("agent._fmm", ["agent/_fmm.c"], extra_compile_args=[*FLAGS, "-O3"]),
         Extension("agent._descent", ["agent/_descent.c"], extra_compile_args=FLAGS),
         Extension("agent._regions", ["agent/_regions.c"], extra_compile_args=FLAGS),
         Extension("agent._hops", ["agent/_hops.c"], extra_compile_args=FLAGS, depends=WALK),

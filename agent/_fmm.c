@@ -19,6 +19,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define FAR 0
 #define TRIAL 1
@@ -27,33 +28,34 @@
 #define SLOTS 64        /* a new value is at most one cell (+ a slot) past the front */
 #define SLOT_CELLS 0.1  /* a bucket's width, in cells */
 
-/* The upwind neighbour of (r, c) along one axis: its value, and the second-order one or inf. */
-static void axis(const double *t, const uint8_t *state, Py_ssize_t r, Py_ssize_t c, int dr, int dc,
-                 Py_ssize_t ny, Py_ssize_t nx, double *best, double *second) {
+/* The march works on a copy of the grid with a border of PAD blocked cells, so that no
+ * neighbour or second neighbour of a free cell is off the copy: no bounds to check. */
+#define PAD 2
+
+/* The upwind neighbour of cell i along the axis of stride d: its value, and the
+ * second-order one (the next cell on, known and no larger) or inf. */
+static inline void axis(const double *t, const uint8_t *state, int64_t i, int64_t d, double *best,
+                        double *second) {
     *best = INFINITY;
     *second = INFINITY;
     for (int s = -1; s <= 1; s += 2) {
-        Py_ssize_t r1 = r + s * dr, c1 = c + s * dc;
-        if (r1 >= 0 && r1 < ny && c1 >= 0 && c1 < nx && state[r1 * nx + c1] == KNOWN &&
-            t[r1 * nx + c1] < *best) {
-            *best = t[r1 * nx + c1];
+        int64_t i1 = i + s * d;
+        if (state[i1] == KNOWN && t[i1] < *best) {
+            *best = t[i1];
             *second = INFINITY;
-            Py_ssize_t r2 = r1 + s * dr, c2 = c1 + s * dc;
-            if (r2 >= 0 && r2 < ny && c2 >= 0 && c2 < nx && state[r2 * nx + c2] == KNOWN &&
-                t[r2 * nx + c2] <= *best)
-                *second = t[r2 * nx + c2];
+            int64_t i2 = i1 + s * d;
+            if (state[i2] == KNOWN && t[i2] <= *best) *second = t[i2];
         }
     }
 }
 
-/* The value of (r, c) from its known neighbours: the quadratic of |grad T| = 1 with
+/* The value of cell i from its known neighbours: the quadratic of |grad T| = 1 with
  * second-order one-sided differences where two known cells line up, first-order ones
  * otherwise, dropping an axis whose neighbour the front has not passed. */
-static double update(const double *t, const uint8_t *state, Py_ssize_t r, Py_ssize_t c,
-                     Py_ssize_t ny, Py_ssize_t nx, double h) {
+static double update(const double *t, const uint8_t *state, int64_t i, int64_t w, double h) {
     double v[2][2];
-    axis(t, state, r, c, 1, 0, ny, nx, &v[0][0], &v[0][1]);
-    axis(t, state, r, c, 0, 1, ny, nx, &v[1][0], &v[1][1]);
+    axis(t, state, i, w, &v[0][0], &v[0][1]);
+    axis(t, state, i, 1, &v[1][0], &v[1][1]);
     if (v[1][0] < v[0][0]) { /* the smaller axis first */
         double b1 = v[0][0], b2 = v[0][1];
         v[0][0] = v[1][0];
@@ -64,18 +66,18 @@ static double update(const double *t, const uint8_t *state, Py_ssize_t r, Py_ssi
     for (int axes = 2; axes >= 1; axes--) { /* both axes, then the smaller alone */
         double qa = 0.0, qb = 0.0, qc = -h * h;
         for (int k = 0; k < axes; k++) {
-            double v1 = v[k][0], v2 = v[k][1], w, m;
+            double v1 = v[k][0], v2 = v[k][1], wt, m;
             if (v1 == INFINITY) continue;
             if (v2 != INFINITY) {
-                w = 2.25;
+                wt = 2.25;
                 m = (4.0 * v1 - v2) / 3.0;
             } else {
-                w = 1.0;
+                wt = 1.0;
                 m = v1;
             }
-            qa += w;
-            qb -= 2.0 * w * m;
-            qc += w * m * m;
+            qa += wt;
+            qb -= 2.0 * wt * m;
+            qc += wt * m * m;
         }
         if (qa == 0.0) return INFINITY;
         double disc = qb * qb - 4.0 * qa * qc;
@@ -87,103 +89,105 @@ static double update(const double *t, const uint8_t *state, Py_ssize_t r, Py_ssi
     return v[0][0] + h;
 }
 
+/* A slot of the ring: its cells in the order they came, from `next` on. */
 typedef struct {
-    int64_t *cell, *next;
-    int64_t head[SLOTS], tail[SLOTS];
-    Py_ssize_t used;
-} Queue;
+    int32_t *cell;
+    Py_ssize_t len, cap, next;
+} Slot;
 
-static void push(Queue *q, int64_t slot, int64_t cell) {
-    Py_ssize_t e = q->used++;
-    q->cell[e] = cell;
-    q->next[e] = -1;
-    if (q->head[slot] < 0)
-        q->head[slot] = e;
-    else
-        q->next[q->tail[slot]] = e;
-    q->tail[slot] = e;
+static int push(Slot *slot, int32_t cell) {
+    if (slot->len == slot->cap) {
+        Py_ssize_t cap = slot->cap ? 2 * slot->cap : 256;
+        int32_t *grown = realloc(slot->cell, sizeof(int32_t) * (size_t)cap);
+        if (grown == NULL) return -1;
+        slot->cell = grown;
+        slot->cap = cap;
+    }
+    slot->cell[slot->len++] = cell;
+    return 0;
 }
 
 /* The march itself, on plain arrays; 0 on success, -1 when out of memory. */
 static int march(const uint8_t *occupied, Py_ssize_t ny, Py_ssize_t nx, const int64_t *seed_rows,
                  const int64_t *seed_cols, const double *seed_values, Py_ssize_t n_seeds, double h,
-                 double limit, double *t) {
-    Py_ssize_t n = ny * nx;
+                 double limit, double *out) {
+    const int64_t w = nx + 2 * PAD, n = (ny + 2 * PAD) * w;
     uint8_t *state = malloc((size_t)n);
-    Queue q;
-    Py_ssize_t cap = 4 * n + n_seeds + 16; /* each cell enters at most once per neighbour */
-    q.cell = malloc(sizeof(int64_t) * (size_t)cap);
-    q.next = malloc(sizeof(int64_t) * (size_t)cap);
-    if (state == NULL || q.cell == NULL || q.next == NULL) {
-        free(state);
-        free(q.cell);
-        free(q.next);
-        return -1;
+    double *t = malloc(sizeof(double) * (size_t)n);
+    int32_t *bucket = malloc(sizeof(int32_t) * (size_t)n); /* the slot of a cell's last entry */
+    Slot ring[SLOTS] = {{0}};
+    int rc = -1;
+    if (state == NULL || t == NULL || bucket == NULL) goto done;
+    memset(state, BLOCKED, (size_t)n);
+    for (int64_t i = 0; i < n; i++) t[i] = INFINITY;
+    for (Py_ssize_t r = 0; r < ny; r++) {
+        const uint8_t *row = occupied + r * nx;
+        uint8_t *srow = state + (r + PAD) * w + PAD;
+        for (Py_ssize_t c = 0; c < nx; c++) srow[c] = row[c] ? BLOCKED : FAR;
     }
-    for (Py_ssize_t i = 0; i < n; i++) {
-        t[i] = INFINITY;
-        state[i] = occupied[i] ? BLOCKED : FAR;
-    }
-    for (int s = 0; s < SLOTS; s++) q.head[s] = q.tail[s] = -1;
-    q.used = 0;
     const double delta = SLOT_CELLS * h;
     int64_t cur = -1;
     Py_ssize_t live = 0;
-    for (Py_ssize_t i = 0; i < n_seeds; i++) {
-        int64_t cell = seed_rows[i] * nx + seed_cols[i];
-        if (state[cell] != BLOCKED && seed_values[i] < t[cell]) {
-            t[cell] = seed_values[i];
+    for (Py_ssize_t k = 0; k < n_seeds; k++) {
+        int64_t cell = (seed_rows[k] + PAD) * w + seed_cols[k] + PAD;
+        if (state[cell] != BLOCKED && seed_values[k] < t[cell]) {
+            t[cell] = seed_values[k];
             state[cell] = TRIAL;
         }
     }
-    for (Py_ssize_t i = 0; i < n; i++) { /* seeds enter in cell order, each once */
+    for (int64_t i = 0; i < n; i++) { /* seeds enter in cell order, each once */
         if (state[i] == TRIAL) {
             int64_t b = (int64_t)(t[i] / delta);
             if (cur < 0 || b < cur) cur = b;
+            bucket[i] = (int32_t)b;
         }
     }
-    for (Py_ssize_t i = 0; i < n; i++) {
+    for (int64_t i = 0; i < n; i++) {
         if (state[i] == TRIAL) {
-            push(&q, ((int64_t)(t[i] / delta)) % SLOTS, i);
+            if (push(&ring[bucket[i] % SLOTS], (int32_t)i)) goto done;
             live++;
         }
     }
-    static const int dr[4] = {-1, 1, 0, 0}, dc[4] = {0, 0, -1, 1};
+    const int64_t step[4] = {-w, w, -1, 1};
     while (live > 0 && !(cur * delta > limit)) {
-        int64_t slot = cur % SLOTS;
-        while (q.head[slot] >= 0) {
-            int64_t e = q.head[slot];
-            q.head[slot] = q.next[e];
-            if (q.head[slot] < 0) q.tail[slot] = -1;
+        Slot *slot = &ring[cur % SLOTS];
+        while (slot->next < slot->len) {
+            int32_t cell = slot->cell[slot->next++];
             live--;
-            int64_t cell = q.cell[e];
             if (state[cell] == KNOWN) continue;
-            if ((int64_t)(t[cell] / delta) > cur) continue; /* stale: a newer entry is in its own slot */
+            if (bucket[cell] > cur) continue; /* stale: a newer entry is in its own slot */
             state[cell] = KNOWN;
-            Py_ssize_t r = cell / nx, c = cell % nx;
             for (int k = 0; k < 4; k++) {
-                Py_ssize_t r1 = r + dr[k], c1 = c + dc[k];
-                if (r1 < 0 || r1 >= ny || c1 < 0 || c1 >= nx) continue;
-                int64_t nb = r1 * nx + c1;
+                int64_t nb = cell + step[k];
                 if (state[nb] == KNOWN || state[nb] == BLOCKED) continue;
-                double v = update(t, state, r1, c1, ny, nx, h);
+                double v = update(t, state, nb, w, h);
                 if (v < t[nb]) {
                     t[nb] = v;
                     state[nb] = TRIAL;
                     int64_t b = (int64_t)(v / delta);
-                    push(&q, (b > cur ? b : cur) % SLOTS, nb);
+                    if (b < cur) b = cur;
+                    bucket[nb] = (int32_t)b;
+                    if (push(&ring[b % SLOTS], (int32_t)nb)) goto done;
                     live++;
                 }
             }
         }
+        slot->len = slot->next = 0;
         cur++;
     }
-    for (Py_ssize_t i = 0; i < n; i++)
-        if (state[i] != KNOWN) t[i] = INFINITY;
+    for (Py_ssize_t r = 0; r < ny; r++) {
+        const uint8_t *srow = state + (r + PAD) * w + PAD;
+        const double *trow = t + (r + PAD) * w + PAD;
+        double *orow = out + r * nx;
+        for (Py_ssize_t c = 0; c < nx; c++) orow[c] = srow[c] == KNOWN ? trow[c] : INFINITY;
+    }
+    rc = 0;
+done:
+    for (int s = 0; s < SLOTS; s++) free(ring[s].cell);
     free(state);
-    free(q.cell);
-    free(q.next);
-    return 0;
+    free(t);
+    free(bucket);
+    return rc;
 }
 
 static int need(Py_buffer *b, Py_ssize_t bytes, const char *what) {
