@@ -11,10 +11,11 @@ from setuptools import Extension, setup
 # sight is the same to the last bit on every machine, and the walk the same as Python's
 FLAGS = ["-O2", "-ffp-contract=off"]
 WALK = ["protocol/_supercover.h"]
+MARCH = [*FLAGS, "-O3"]  # the march gains a quarter from -O3 (same values); the others nothing
 
 setup(
     ext_modules=[
-        Extension("agent._fmm", ["agent/_fmm.c"], extra_compile_args=[*FLAGS, "-O3"]),
+        Extension("agent._fmm", ["agent/_fmm.c"], extra_compile_args=MARCH),
         Extension("agent._descent", ["agent/_descent.c"], extra_compile_args=FLAGS),
         Extension("agent._regions", ["agent/_regions.c"], extra_compile_args=FLAGS),
         Extension("agent._hops", ["agent/_hops.c"], extra_compile_args=FLAGS, depends=WALK),
