@@ -13,27 +13,36 @@
 #include <math.h>
 #include <stdint.h>
 
+/* One beam's first blocked sample: the cell is floor(p), and for p >= 0 that is the integer
+ * part (a conversion, not a call to floor); p < 0, whose floor is negative, is off the grid. The
+ * variants by origin and division are separate loops (the conditions hoisted out by hand). */
+#define FIRST_HIT(SHIFT_X, SHIFT_Y, DIVIDE)                                                       \
+    for (int64_t s = 0; s < n_samples; s++) {                                                   \
+        double c = bx[s] + x, r = by[s] + y;                                                    \
+        if (SHIFT_X) c -= x0;                                                                   \
+        if (SHIFT_Y) r -= y0;                                                                   \
+        if (DIVIDE) {                                                                           \
+            c /= res;                                                                           \
+            r /= res;                                                                           \
+        }                                                                                       \
+        if (!(r >= 0.0 && c >= 0.0 && r < fny && c < fnx) || occ[(int64_t)r * nx + (int64_t)c]) { \
+            out[b] = s;                                                                         \
+            break;                                                                              \
+        }                                                                                       \
+    }
+
 static void first_hits(const char *occ, int64_t ny, int64_t nx, const double *ox, const double *oy,
                        int64_t n_beams, int64_t n_samples, double x, double y, double x0, double y0,
                        double res, int divide, int64_t *out) {
+    const double fny = (double)ny, fnx = (double)nx;
+    const int shifted = x0 != 0.0 || y0 != 0.0;
     for (int64_t b = 0; b < n_beams; b++) {
         const double *bx = ox + b * n_samples, *by = oy + b * n_samples;
         out[b] = -1;
-        for (int64_t s = 0; s < n_samples; s++) {
-            double c = bx[s] + x, r = by[s] + y;
-            if (x0 != 0.0) c -= x0;
-            if (y0 != 0.0) r -= y0;
-            if (divide) {
-                c /= res;
-                r /= res;
-            }
-            c = floor(c);
-            r = floor(r);
-            if (!(r >= 0 && r < (double)ny && c >= 0 && c < (double)nx) ||
-                occ[(int64_t)r * nx + (int64_t)c]) {
-                out[b] = s;
-                break;
-            }
+        if (!shifted && !divide) {
+            FIRST_HIT(0, 0, 0)
+        } else {
+            FIRST_HIT(x0 != 0.0, y0 != 0.0, divide)
         }
     }
 }
