@@ -35,6 +35,10 @@ typedef struct {
     int64_t n_next;
     int32_t *open; /* per block of BLOCK x BLOCK cells: those a relay may stand on, not reached */
     int64_t nbx;
+    int32_t *tried; /* the expansion that last tried a cell: each tries a cell once */
+    int16_t *need;  /* robots from a cell to the goal at the least (a hop per c_range), -1: not yet known */
+    double *ray_x, *ray_y; /* the unit directions of expand_rays' rays, to the rim of the box of its range */
+    int32_t stamp;
     double gx, gy;    /* the goal */
     int64_t budget;   /* robots at most */
 } Search;
@@ -62,7 +66,13 @@ static inline int sees(const Search *s, double ax, double ay, double bx, double 
 static inline void reach(Search *s, double ax, double ay, int64_t i, int32_t from, int16_t to_level) {
     if (!s->allowed[i] || s->level[i] >= 0) return;
     double x = cx(s, i), y = cy(s, i);
-    if (to_level + (int64_t)ceil(hypot(s->gx - x, s->gy - y) / s->range - 1e-9) > s->budget) return;
+    int64_t need = s->need[i];
+    if (need < 0) { /* capped where no budget could take it */
+        need = (int64_t)ceil(hypot(s->gx - x, s->gy - y) / s->range - 1e-9);
+        if (need > INT16_MAX - 1) need = INT16_MAX - 1;
+        s->need[i] = (int16_t)need;
+    }
+    if (to_level + need > s->budget) return;
     if (!sees(s, ax, ay, x, y)) return;
     s->level[i] = to_level;
     s->parent[i] = from;
@@ -91,24 +101,57 @@ static void expand(Search *s, double ax, double ay, int32_t from, int16_t to_lev
     }
 }
 
-/* as `expand`, but only the cells on rays cast from (ax, ay) to the box's rim, each as far as
- * its first wall: cells in a wall's shadow cost nothing */
-static void expand_rays(Search *s, double ax, double ay, int32_t from, int16_t to_level) {
-    int64_t h = (int64_t)ceil(s->range / s->res) + 1;
-    double step = s->res / 2;
+static int64_t rays_half_side(const Search *s) { return (int64_t)ceil(s->range / s->res) + 1; }
+
+/* the directions of the rays to the rim of a box of half side h cells, side by side */
+static void ray_directions(int64_t h, double *ray_x, double *ray_y) {
     for (int64_t k = 0; k < 8 * h; k++) {
         int64_t side = k / (2 * h), j = k % (2 * h) - h;
         double dx = side == 0 ? (double)j : side == 1 ? (double)h : side == 2 ? (double)-j : (double)-h;
         double dy = side == 0 ? (double)-h : side == 1 ? (double)j : side == 2 ? (double)h : (double)-j;
-        double len = hypot(dx, dy), ux = dx / len, uy = dy / len;
+        double len = hypot(dx, dy);
+        ray_x[k] = dx / len;
+        ray_y[k] = dy / len;
+    }
+}
+
+/* as `expand`, but only the cells on rays cast from (ax, ay) to the box's rim, each as far as
+ * its first wall: cells in a wall's shadow cost nothing */
+static void expand_rays(Search *s, double ax, double ay, int32_t from, int16_t to_level) {
+    int64_t h = rays_half_side(s);
+    double step = s->res / 2;
+    /* a cell one ray tried, another may cross again: what it sees of the cell is the same (a
+     * cell's level changes only when it is reached), so it is tried once */
+    int32_t stamp = ++s->stamp;
+    const double inv = 1.0 / s->res;
+    const int pow2 = frexp(s->res, &(int){0}) == 0.5;
+    for (int64_t k = 0; k < 8 * h; k++) {
+        double ux = s->ray_x[k], uy = s->ray_y[k];
         double ex = ax + ux * s->range, ey = ay + uy * s->range;
         double t = walk(s->occ, s->ny, s->nx, s->x0, s->y0, s->res, ax, ay, ex, ey);
         double free_len = s->range * (t < 0.0 ? 1.0 : t);
+        int64_t last = -1;
         for (double u = step; u <= free_len; u += step) {
             double px = ax + ux * u, py = ay + uy * u;
-            int64_t col = (int64_t)floor((px - s->x0) / s->res), row = (int64_t)floor((py - s->y0) / s->res);
-            if (row < 0 || row >= s->ny || col < 0 || col >= s->nx) break;
-            reach(s, ax, ay, row * s->nx + col, from, to_level);
+            /* floor((p - origin) / res) as a conversion: the same for p - origin >= 0, and below
+             * that the sample is off the grid; a power-of-two res divides as its inverse does */
+            double fc = px - s->x0, fr = py - s->y0;
+            if (pow2) {
+                fc *= inv;
+                fr *= inv;
+            } else {
+                fc /= s->res;
+                fr /= s->res;
+            }
+            if (!(fc >= 0.0 && fr >= 0.0)) break;
+            int64_t col = (int64_t)fc, row = (int64_t)fr;
+            if (row >= s->ny || col >= s->nx) break;
+            int64_t i = row * s->nx + col;
+            if (i == last) continue;
+            last = i;
+            if (s->tried[i] == stamp) continue;
+            s->tried[i] = stamp;
+            reach(s, ax, ay, i, from, to_level);
         }
     }
 }
@@ -175,24 +218,32 @@ static PyObject *py_min_hops(PyObject *self, PyObject *args) {
         return NULL;
     }
     int64_t n = ny * nx;
-    Search s = {occ,  allowed, ny, nx, x0, y0, res, range, NULL, NULL, NULL, 0, NULL, (nx + BLOCK - 1) / BLOCK,
-                gx,   gy,      max_hops};
+    Search s = {.occ = occ, .allowed = allowed, .ny = ny, .nx = nx, .x0 = x0, .y0 = y0, .res = res,
+                .range = range, .nbx = (nx + BLOCK - 1) / BLOCK, .gx = gx, .gy = gy, .budget = max_hops};
     int64_t nby = (ny + BLOCK - 1) / BLOCK;
     s.open = calloc(nby * s.nbx, sizeof(int32_t));
     s.level = malloc(n * sizeof(int16_t));
     s.parent = malloc(n * sizeof(int32_t));
     s.next = malloc(n * sizeof(int32_t));
     int32_t *cur = malloc(n * sizeof(int32_t));
-    if (!s.level || !s.parent || !s.next || !cur || !s.open) {
-        free(s.level), free(s.parent), free(s.next), free(cur), free(s.open);
+    s.tried = calloc(n, sizeof(int32_t));
+    s.need = malloc(n * sizeof(int16_t));
+    int64_t n_rays = 8 * rays_half_side(&s);
+    s.ray_x = malloc(n_rays * sizeof(double));
+    s.ray_y = malloc(n_rays * sizeof(double));
+    if (!s.level || !s.parent || !s.next || !cur || !s.open || !s.tried || !s.need || !s.ray_x || !s.ray_y) {
+        free(s.level), free(s.parent), free(s.next), free(cur), free(s.open), free(s.tried), free(s.need);
+        free(s.ray_x), free(s.ray_y);
         return PyErr_NoMemory();
     }
     int64_t last;
     Py_BEGIN_ALLOW_THREADS
     for (int64_t i = 0; i < n; i++) {
         s.level[i] = -1;
+        s.need[i] = -1;
         if (allowed[i]) s.open[(i / nx / BLOCK) * s.nbx + (i % nx) / BLOCK] += 1;
     }
+    ray_directions(rays_half_side(&s), s.ray_x, s.ray_y);
     last = search(&s, bx, by, gx, gy, max_hops, every, cur);
     Py_END_ALLOW_THREADS
     PyObject *out = NULL;
@@ -209,7 +260,8 @@ static PyObject *py_min_hops(PyObject *self, PyObject *args) {
                 PyList_SET_ITEM(out, k, Py_BuildValue("(dd)", cx(&s, i), cy(&s, i)));
         }
     }
-    free(s.level), free(s.parent), free(s.next), free(cur), free(s.open);
+    free(s.level), free(s.parent), free(s.next), free(cur), free(s.open), free(s.tried), free(s.need);
+    free(s.ray_x), free(s.ray_y);
     return out;
 }
 

@@ -17,12 +17,18 @@ static inline int blocked(const char *occ, int64_t ny, int64_t nx, int64_t row, 
     return !(row >= 0 && row < ny && col >= 0 && col < nx) || occ[row * nx + col];
 }
 
+/* floor(v) as an integer, without a call into libm: exact for |v| < 2^63 */
+static inline int64_t floor_int(double v) {
+    int64_t i = (int64_t)v;
+    return i - (v < (double)i);
+}
+
 static inline double walk(const char *occ, int64_t ny, int64_t nx, double x0, double y0, double res,
                    double ax, double ay, double bx, double by) {
     double u0 = (ax - x0) / res, v0 = (ay - y0) / res;
     double u1 = (bx - x0) / res, v1 = (by - y0) / res;
     double du = u1 - u0, dv = v1 - v0;
-    int64_t col = (int64_t)floor(u0), row = (int64_t)floor(v0);
+    int64_t col = floor_int(u0), row = floor_int(v0);
     double t_max_c, t_delta_c, t_max_r, t_delta_r;
     if (du != 0.0) {
         double next_u = du > 0 ? (double)(col + 1) : (double)col;
@@ -39,7 +45,7 @@ static inline double walk(const char *occ, int64_t ny, int64_t nx, double x0, do
         t_max_r = t_delta_r = INFINITY;
     }
     int64_t step_c = du > 0 ? 1 : -1, step_r = dv > 0 ? 1 : -1;
-    int64_t end_row = (int64_t)floor(v1), end_col = (int64_t)floor(u1);
+    int64_t end_row = floor_int(v1), end_col = floor_int(u1);
     if (blocked(occ, ny, nx, row, col)) return 0.0;
     int64_t n = llabs(end_col - col) + llabs(end_row - row);
     while (n > 0) {
