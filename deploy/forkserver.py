@@ -18,6 +18,7 @@ Requests and reports are JSON lines on its stdin and stdout.
 from __future__ import annotations
 
 import ctypes
+import gc
 import importlib
 import json
 import logging
@@ -266,6 +267,7 @@ def serve() -> int:
         except OSError as exc:
             report({"pid": None, "why": str(exc)})
             continue
+        gc.freeze()  # what the children inherit is never traversed by their collector: not copied
         pid = os.fork()
         if pid == 0:
             code = 1
