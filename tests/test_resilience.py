@@ -91,11 +91,12 @@ def _gone(ep: str, within: float) -> list[int]:
 def test_an_agent_killed_is_seen_dead_and_the_trial_goes_on_without_it(tmp_path):
     """SIGKILL to agent 3: the world sees it gone within 2 s by its liveliness, leaves it where
     it stopped with its radio off and no longer counts it as a relay; the others find it
-    silent, replan without it and form the chain with the six left (six suffice on seed 8)."""
+    silent, replan without it and form the chain with the six left (six suffice on seed 12,
+    whose 500-700 ticks let the kill land mid-trial however fast the machine)."""
     ep, out, rec = free_endpoint(), tmp_path / "run", tmp_path / "trial.mcap"
-    run = start("run", "--seed", "8", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json",
-                "--time-limit", "300", "--record", str(rec), "--realtime", "8")  # fmt: skip
-    try:  # at most 40 ticks/s, so that the kill lands near tick 40 however fast the machine
+    run = start("run", "--seed", "12", "--strategy", "pred", "--listen", ep, "--out", str(out), "--json",
+                "--time-limit", "300", "--record", str(rec))  # fmt: skip
+    try:
         _started(out / "logs")
         time.sleep(1.0)
         os.kill(_pid_of(ep, "--id", "3"), signal.SIGKILL)
