@@ -66,8 +66,9 @@ def _hang(s: float) -> float:
 def _config(args) -> RunConfig:
     from deploy.inproc import trial_world_defaults
 
-    base, goal = trial_world_defaults(args.map, args.base, args.goal)
-    team = TeamConfig() if args.agents is None else TeamConfig(n_agents=args.agents)
+    base, goal, drawn_for = trial_world_defaults(args.map, args.base, args.goal)
+    agents = args.agents if args.agents is not None else drawn_for
+    team = TeamConfig() if agents is None else TeamConfig(n_agents=agents)
     config = RunConfig(
         seed=args.seed,
         strategy=getattr(args, "strategy", "full"),
@@ -130,7 +131,7 @@ def _foxglove(args) -> tuple[str, int] | None:
 def _add_trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="trial seed (default 0)")
     p.add_argument("--map", default="office", help="built-in map name, world file or map_server YAML")
-    p.add_argument("--agents", type=int, default=None, help="team size (default 7)")
+    p.add_argument("--agents", type=int, default=None, help="team size (default: the map's team, else 7)")
     _add_point_args(p)
     p.add_argument("--time-limit", type=float, metavar="S", help="end the trial as a timeout after S s (600)")
     p.add_argument(
@@ -685,7 +686,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("secrets", help="make a run's credentials ahead of `relink run --secrets DIR`")
     p.add_argument("dir", metavar="DIR", help="directory (made private to its owner)")
-    p.add_argument("--agents", type=int, default=None, help="team size (default 7)")
+    p.add_argument("--agents", type=int, default=None, help="team size (default: the map's team, else 7)")
     p.add_argument("--run", default="default", help="run id (default 'default')")
     p.set_defaults(func=cmd_secrets)
 

@@ -147,6 +147,7 @@ def run_trial(
 
 def trial_world_defaults(map_name: str, base=None, goal=None):
     """Base and goal of a run: the user's if given, else the map's own (a map_server map may
-    have none of its own: then the user's are needed)."""
+    have none of its own: then the user's are needed); and the team the map is drawn for, or
+    None."""
     world = load_map(map_name, base=tuple(base) if base else None, goal=tuple(goal) if goal else None)
-    return (tuple(base) if base else world.base), (tuple(goal) if goal else world.goal)
+    return (tuple(base) if base else world.base), (tuple(goal) if goal else world.goal), world.agents

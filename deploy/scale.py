@@ -77,7 +77,7 @@ def config_for(
 ) -> RunConfig:
     from deploy.inproc import trial_world_defaults
 
-    base, goal = trial_world_defaults(map_name)
+    base, goal, _ = trial_world_defaults(map_name)
     return RunConfig(
         seed=seed, strategy="pred", map=map_name, base=base, goal=goal, time_limit=time_limit,
         team=TeamConfig(n_agents=agents, c_range=c_range), fields=fields,

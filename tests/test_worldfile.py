@@ -183,6 +183,15 @@ def test_small_world_parses_and_carves_the_door():
     assert w.base == (3.0, 5.0) and w.goal == (16.0, 5.0)
 
 
+def test_a_world_file_may_name_the_team_it_is_drawn_for():
+    """`agents:` is a run's default team; it survives a dump, and a bad one is named."""
+    assert parse_world(text_of(small())).agents is None
+    w = parse_world(text_of(small(agents=12)))
+    assert w.agents == 12 and parse_world(dump_world(w)).agents == 12
+    for bad in (0, 2.5, "many"):
+        assert "agents" in error_of(text_of(small(agents=bad)))
+
+
 def test_fire_door_across_a_corridor_is_on_a_wall():
     walls = [[0, 0, 20, 1], [0, 4, 20, 1], [0, 0, 1, 5], [19, 0, 1, 5]]
     data = small(size=[20, 5], base=[3, 2.5], goal=[16, 2.5], walls=walls, doors=[door(rect=[10, 1, 1, 3])])

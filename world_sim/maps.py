@@ -20,8 +20,11 @@ from world_sim.worldmap import WorldMap
 
 # k x k offices side by side (a building's wings): the maps of a scaling study
 TILED: dict[str, int] = {"office-2x2": 2, "office-4x4": 4}
-SUITE: tuple[str, ...] = ("office", "wing", "warehouse", "tunnels", "rooms")  # topologies a team of 7 covers
-BUILTIN_MAPS: tuple[str, ...] = (*SUITE, *TILED)
+# the team a tiled office is drawn for: Alg. 1's chain on its prior map (13 robots on 2 x 2, 27 on
+# 4 x 4 at 30 m) and two or three more, as the office's own 7 is its 6 and one more
+TILED_AGENTS: dict[str, int] = {"office-2x2": 15, "office-4x4": 30}
+SUITE: tuple[str, ...] = ("office", "wing", "warehouse", "tunnels", "rooms", "office-2x2")  # topologies
+BUILTIN_MAPS: tuple[str, ...] = tuple(dict.fromkeys((*SUITE, *TILED)))
 TILE = 100.0  # m: the office's side
 # openings (x, y, w, h) through the double wall between two offices side by side, where a
 # corridor meets it: the south and north corridors across, the west and east ones up
@@ -66,12 +69,13 @@ def tiled_office_text(k: int) -> str:
         "origin": [0, 0],
         "base": office["base"],
         "goal": [office["goal"][0] + far, office["goal"][1] + far],
+        "agents": TILED_AGENTS[f"office-{k}x{k}"],
         "walls": walls,
         "doors": doors,
     }
     return (
-        f"# relink generated map: {k} x {k} copies of the office floor, corridors joined\n"
-        + yaml.safe_dump(spec, default_flow_style=None, sort_keys=False)
+        f"# relink generated map: {k} x {k} copies of the office floor, corridors joined, for a team "
+        f"of {spec['agents']}.\n" + yaml.safe_dump(spec, default_flow_style=None, sort_keys=False)
     )
 
 

@@ -7,6 +7,7 @@ resolution: 0.5
 origin: [0, 0]          # optional: where the map's lower-left corner is
 base: [5, 5]
 goal: [80, 80]
+agents: 7               # optional: the team the map is drawn for (a run's default --agents)
 walls:                  # rectangles x, y, w, h
   - [0, 0, 100, 1]
 doors:                  # a door is carved out of the walls it lies on, then fills that gap when closed
@@ -33,7 +34,7 @@ from typing import Annotated, Any
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictStr, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, StrictStr, ValidationError
 
 from protocol.grid import OccupancyGrid
 from world_sim.worldmap import Door, WorldMap
@@ -254,6 +255,7 @@ class WorldSpec(StrictModel):
     origin: Point = (0.0, 0.0)
     base: Point
     goal: Point
+    agents: Annotated[StrictInt, Field(ge=1, le=500)] | None = None
     walls: list[Rect] = []
     doors: list[DoorSpec] = []
 
@@ -373,7 +375,7 @@ def _build(spec: WorldSpec) -> WorldMap:
     for door in spec.doors:
         occ[empty.rect_cells(*door.rect)] = False  # the gap the door fills
     doors = tuple(Door(d.name, d.rect, d.open) for d in spec.doors)
-    return WorldMap(spec.name, empty.with_occupied(occ), doors, spec.base, spec.goal)
+    return WorldMap(spec.name, empty.with_occupied(occ), doors, spec.base, spec.goal, spec.agents)
 
 
 # ----------------------------------------------------------------------------------------- public API
@@ -469,6 +471,7 @@ def dump_world(world: WorldMap) -> str:
         "origin": _flow(g.origin),
         "base": _flow(world.base),
         "goal": _flow(world.goal),
+        **({} if world.agents is None else {"agents": world.agents}),
         "walls": [_flow(r, digits=10) for r in wall_rects(g)],
         "doors": [{"name": d.name, "rect": _flow(d.rect), "open": d.open} for d in world.doors],
     }

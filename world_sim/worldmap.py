@@ -36,6 +36,8 @@ class WorldMap:
     doors: tuple[Door, ...]
     base: tuple[float, float]
     goal: tuple[float, float]
+    agents: int | None = None  # the team it is drawn for (a run's default), None: the default team;
+    # not part of equality, which is the floor's: geometry, doors, base and goal
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "doors", tuple(self.doors))
