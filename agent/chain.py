@@ -251,19 +251,6 @@ def plan_chain(
     return ChainPlan(True, None, chain, goals, assignment, paths)
 
 
-def chain_feasible(
-    grid: OccupancyGrid,
-    agents: Mapping[int, Point],
-    base: Point,
-    goal: Point,
-    c_range: float,
-    cache: FieldCache | None = None,
-    vias: Sequence[Point] = (),
-) -> bool:
-    """Whether `plan_chain` with these arguments is ok (see `feasible_chain`)."""
-    return feasible_chain(grid, agents, base, goal, c_range, cache, vias) is not None
-
-
 def feasible_chain(
     grid: OccupancyGrid,
     agents: Mapping[int, Point],

@@ -112,8 +112,8 @@ class ForkServer:
                 if left is not None and left <= 0:
                     raise subprocess.TimeoutExpired(child.args, timeout)
                 self._arrived.wait(0.1 if left is None else min(left, 0.1))
-                if self._proc.poll() is not None and not _alive(child.pid):
-                    child.returncode = child.returncode if child.returncode is not None else -signal.SIGKILL
+                if child.returncode is None and self._proc.poll() is not None and not _alive(child.pid):
+                    child.returncode = -signal.SIGKILL  # the server is gone, and it with it
 
     def close(self) -> None:
         """End the server (its children should have ended first: they end with it)."""

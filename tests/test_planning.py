@@ -18,7 +18,6 @@ from agent.chain import (
     UNREACHABLE,
     ChainGoals,
     _densify,
-    chain_feasible,
     chain_stands,
     feasible_chain,
     plan_chain,
@@ -390,7 +389,7 @@ def test_a_path_is_sampled_as_the_plain_loop_samples_it_to_the_last_bit():
         assert [tuple(p) for p in pos.tolist()] == want_pts and arc.tolist() == want_arc
 
 
-def test_chain_feasible_is_plan_chain_ok():
+def test_feasible_chain_is_plan_chain_ok():
     """Agents anywhere on the office maps, in walls and shut rooms too: the cheap answer is
     Alg. 1's."""
     rng = np.random.default_rng(5)
@@ -406,7 +405,7 @@ def test_chain_feasible_is_plan_chain_ok():
                     agents.update(dict(enumerate(scenario.agents)))
                 ok = plan_chain(grid, agents, w.base, w.goal, 30.0, FieldCache()).ok
                 cache = FieldCache()
-                assert chain_feasible(grid, agents, w.base, w.goal, 30.0, cache) == ok
+                assert (feasible_chain(grid, agents, w.base, w.goal, 30.0, cache) is not None) == ok
                 answers.add((ok, cache.computed == 1))  # one field: told without Alg. 1
     assert {(True, True), (False, False)} <= answers
 
