@@ -7,6 +7,7 @@ a per-cell maximum and therefore commutative, associative and idempotent.
 
 from __future__ import annotations
 
+import bisect
 import hashlib
 from collections.abc import Iterable, Mapping
 from typing import NamedTuple
@@ -98,18 +99,33 @@ class Belief:
             ).hexdigest()
         return self._digest
 
-    def merge(self, records: Iterable[CellRecord]) -> list[CellRecord]:
-        """Merge records; return those that changed what this node holds."""
+    def merge(
+        self,
+        records: Iterable[CellRecord],
+        since: Mapping[int, float] | None = None,
+        upto: Mapping[int, float] | None = None,
+    ) -> list[CellRecord]:
+        """Merge records; return those that changed what this node holds. `held` is a prefix
+        (every record of an observer up to then is held), so a packet's records move it only
+        where they join on: `since`, per observer, the time they start after, at or below what
+        this node holds; and no farther than `upto`, the sender's own prefix. Records that
+        leave a gap are merged all the same, and asked for again. Own records have neither."""
         changed: list[CellRecord] = []
         ny, nx = self.prior.shape
+        before = dict(self.held) if since is not None else None
         for rec in records:
             r, c = int(rec[0]), int(rec[1])
             if not (0 <= r < ny and 0 <= c < nx):
                 continue
             st = _stamp(rec)
             t, o = st.t, st.observer
-            if t > self.held.get(o, -1.0):
-                self.held[o] = t
+            if before is not None:
+                joins = since.get(o, -1.0) <= before.get(o, -1.0)
+                t_held = min(t, upto.get(o, -1.0)) if joins and upto is not None else (t if joins else -1.0)
+            else:
+                t_held = t
+            if t_held > self.held.get(o, -1.0):
+                self.held[o] = t_held
             old = self.stamps.get((r, c))
             if old is None or st > old:
                 if old is None:
@@ -119,7 +135,8 @@ class Belief:
                     self._watch_centres = None
                 self.stamps[(r, c)] = st
                 self._said[(r, c)] = f"{r},{c},{int(st.occupied)},{st.t!r},{o};".encode()
-                self._by_observer.setdefault(o, []).append((t, (r, c)))
+                # kept by time: newer_than reads them newest first, and stops at the horizon
+                bisect.insort(self._by_observer.setdefault(o, []), (t, (r, c)))
                 changed.append((r, c, st.occupied, st.t, st.observer))
         if changed:
             self._grid = None

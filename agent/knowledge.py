@@ -105,7 +105,7 @@ class NodeState:
     def hear(self, pkt: Packet) -> None:
         n = self.mission.n_agents
         if pkt.records:
-            self.belief.merge(pkt.records)
+            self.belief.merge(pkt.records, pkt.since, pkt.held.get(pkt.src, {}))
         for agent, x, y, t in pkt.team:
             if agent == self.me or not 0 <= agent < n:
                 continue
@@ -160,12 +160,15 @@ class NodeState:
             records = self.belief.newer_than(horizon)
         else:
             records = []
+        sent = {rec[4] for rec in records}
+        since = {o: h for o, h in horizon.items() if h >= 0 and o in sent}
         return {
             "src": self.me,
             "k": k,
             "x": float(x),
             "y": float(y),
             "records": records,
+            "since": since,
             "digest": self.belief.digest,
             "team": self.team_entries(),
             # the node's own dicts: the model copies what it validates, and the bytes are

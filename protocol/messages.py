@@ -156,11 +156,12 @@ class GroupPlan(Message):
 
 class Packet(Message):
     """What a node says on the radio each tick: its pose; the change records its listeners
-    may lack; its team knowledge (last known pose of every agent, the records each agent is
-    known to hold as a version vector observer -> newest record time, flags such as
-    trapped or infeasible, when an agent was last looked for and not found, when one was
-    last found silent where it had to be heard: its radio taken for dead until it is heard
-    again); and its group's plan."""
+    may lack, and per observer the time they start after (a listener holding less of that
+    observer has a gap before them); its team knowledge (last known pose of every agent, the
+    records each agent is known to hold as a version vector observer -> the time up to which
+    it holds every record, flags such as trapped or infeasible, when an agent was last looked
+    for and not found, when one was last found silent where it had to be heard: its radio
+    taken for dead until it is heard again); and its group's plan."""
 
     TYPE: ClassVar[str] = "pkt"
     src: int = Field(ge=-1)
@@ -168,6 +169,7 @@ class Packet(Message):
     x: float
     y: float
     records: list[CellRecord] = []
+    since: dict[int, float] = {}  # observer -> the time its records here start after (-1: all)
     digest: str = ""
     team: list[PoseEntry] = []
     held: dict[int, dict[int, float]] = {}

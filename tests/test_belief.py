@@ -163,3 +163,84 @@ def test_confirm_records_every_watched_cell_the_scan_saw():
         assert got == Belief(prior, watch).merge(recs)
         found += len(got)
     assert found > 500
+
+
+def _team(n: int):
+    from agent.knowledge import NodeState
+    from protocol.config import TeamConfig
+    from protocol.mission import Mission
+
+    occ = np.zeros((10, 10), dtype=bool)
+    mission = Mission(OccupancyGrid(occ, 0.5), (0.5, 0.5), (4.5, 4.5), tuple((0.5, 0.5) for _ in range(n)),
+                      TeamConfig(n_agents=n), 0.2, "pred")  # fmt: skip
+    return [NodeState(i, mission) for i in range(n)]
+
+
+def _holds_prefix(node, made: list[tuple]) -> bool:
+    """Every record made by an observer up to the node's `held` of it is in the node's belief
+    (or outdone there by a newer one of its cell)."""
+    held, stamps = node.belief.held, node.belief.stamps
+    for r, c, _occ, t, o in made:
+        if t <= held.get(o, -1.0):
+            st = stamps.get((r, c))
+            if st is None or (st.t, st.observer) < (t, o):
+                return False
+    return True
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32))
+def test_a_nodes_version_vector_never_claims_a_record_it_lacks(seed):
+    """Packets are broadcast: whoever is in range hears one, though its records were chosen
+    for the neighbours heard last tick; frames are lost; nodes join late. A version vector is
+    a prefix (every record of the observer up to then is held), or a record below it is never
+    sent again: wing trial 44 ran to the time limit so, one node lacking 67 records its
+    vector said it held, its no-chain test finding a chain the others had ruled out."""
+    import random
+
+    rnd = random.Random(seed)
+    n = 4
+    nodes = _team(n)
+    made: list[tuple] = []
+    heard_last: dict[int, set[int]] = {i: set() for i in range(n)}
+    for k in range(1, 40):
+        t = k * 0.2
+        for node in nodes:
+            if rnd.random() < 0.3:
+                rec = (rnd.randrange(10), rnd.randrange(10), rnd.random() < 0.5, t, node.me)
+                node.belief.merge([rec])
+                made.append(rec)
+        up = {(a, b) for a in range(n) for b in range(n) if a != b and rnd.random() < 0.5}
+        packets = []
+        for node in nodes:
+            node.neighbours = heard_last[node.me]
+            packets.append(node.packet(k, 0.5, 0.5))
+        heard_now: dict[int, set[int]] = {i: set() for i in range(n)}
+        for pkt in packets:
+            for node in nodes:
+                if (pkt.src, node.me) in up:
+                    node.hear(pkt)
+                    heard_now[node.me].add(pkt.src)
+        heard_last = heard_now
+        assert all(_holds_prefix(node, made) for node in nodes)
+    # links all up: the team converges on every record
+    for k in range(40, 50):
+        packets = []
+        for node in nodes:
+            node.neighbours = {j for j in range(n) if j != node.me}
+            packets.append(node.packet(k, 0.5, 0.5))
+        for pkt in packets:
+            for node in nodes:
+                if node.me != pkt.src:
+                    node.hear(pkt)
+    assert len({node.belief.digest for node in nodes}) == 1
+    assert all(_holds_prefix(node, made) for node in nodes)
+
+
+def test_records_merged_out_of_time_order_are_all_offered():
+    """A record merged after a newer one of the same observer (another route brought it
+    later) does not hide the newer one from a listener that holds neither."""
+    b = Belief(OccupancyGrid(np.zeros((10, 10), dtype=bool), 0.5))
+    b.merge([(1, 1, True, 5.0, 2)])
+    b.merge([(2, 2, True, 1.0, 2)])
+    assert {(r, c) for r, c, *_ in b.newer_than({2: 3.0})} == {(1, 1)}
