@@ -119,11 +119,12 @@ class Belief:
                 continue
             st = _stamp(rec)
             t, o = st.t, st.observer
-            if before is not None:
-                joins = since.get(o, -1.0) <= before.get(o, -1.0)
-                t_held = min(t, upto.get(o, -1.0)) if joins and upto is not None else (t if joins else -1.0)
-            else:
+            if before is None:
                 t_held = t
+            elif since.get(o, -1.0) <= before.get(o, -1.0):  # joins on what this node holds
+                t_held = t if upto is None else min(t, upto.get(o, -1.0))
+            else:
+                t_held = -1.0  # a gap before it: not held yet
             if t_held > self.held.get(o, -1.0):
                 self.held[o] = t_held
             old = self.stamps.get((r, c))
