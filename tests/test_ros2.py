@@ -336,6 +336,8 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store, secure, tmp_pa
         world.publish(KEYS.end(), encode(end()))
         thread.join(timeout=15)
         assert not thread.is_alive() and bridge_exit == [0]
+        # the bridge's last sample may still be on its way through the router
+        assert _wait(lambda: any(key.startswith(f"{domain}/relink/chain/") for key, _, _ in samples))
     finally:
         for e in entities:
             e.undeclare()
@@ -374,7 +376,6 @@ def test_the_bridge_speaks_rmw_zenoh_to_a_plain_subscriber(store, secure, tmp_pa
     assert {gid for (_, _, gid), _ in scans}.isdisjoint(gids)  # one GID per publisher
     assert store.deserialize_cdr(scans[0][1], "sensor_msgs/msg/LaserScan").ranges[0] == np.float32(1.5)
     assert store.deserialize_cdr(late_maps[0], convert.MAP.msgtype).info.width == 6
-    assert any(key.startswith(f"{domain}/relink/chain/") for key, _, _ in samples)
 
 
 # -- a recording as a rosbag2 ------------------------------------------------------------------------
