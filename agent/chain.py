@@ -153,8 +153,6 @@ def _chain_goals(g, base, goal, c_range, n_agents, vias, goal_field, cache, fewe
             out = relay_goals(g, list(path), c_range, limit=n_agents)
             if out.reason == NOT_ENOUGH_AGENTS and vias:
                 out = _chain_via(g, base, goal, c_range, n_agents, vias, goal_field, cache) or out
-    if len(cache.extra) > 64:
-        cache.extra.clear()
     cache.extra[key] = out
     return out
 

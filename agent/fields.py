@@ -1,9 +1,11 @@
 """Geodesic distance fields by the fast marching method, on one of two backends.
 
-`skfmm` (scikit-fmm, the reference) and `fast` (agent.marcher: compiled, GIL-free, costs only
-the cells it accepts). Obstacles are out of the march; cells the front cannot reach read inf,
-never 0. The front is seeded with a small circle around the exact source point (not a single
-cell), so distances are measured from the point itself.
+`skfmm` (the reference: scikit-fmm's march, ported operation for operation to agent/_skfmm.c, so
+its values are scikit-fmm's to the bit, which the tests check against scikit-fmm itself, while
+it releases the GIL and costs no N-dimensional indexing) and `fast` (agent.marcher: compiled,
+GIL-free, costs only the cells it accepts). Obstacles are out of the march; cells the front
+cannot reach read inf, never 0. The front is seeded with a small circle around the exact source
+point (not a single cell), so distances are measured from the point itself.
 """
 
 from __future__ import annotations
@@ -15,13 +17,13 @@ from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 import numpy as np
-import skfmm
 
-from agent import _regions
+from agent import _regions, _skfmm
 from protocol.config import FIELD_BACKENDS as BACKENDS
 from protocol.config import FieldBackend as Backend
 from protocol.grid import OccupancyGrid
 
+_MASKED = np.finfo(float).max  # what scikit-fmm's march leaves where it froze nothing
 SEED_RADIUS_CELLS = 0.75  # > sqrt(2)/2: the source's own cell centre is always inside the seed
 
 
@@ -144,11 +146,11 @@ def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float,
     seed = (slice(win[0].start - rows.start, win[0].stop - rows.start),
             slice(win[1].start - cols.start, win[1].stop - cols.start))  # fmt: skip
     phi[seed] = np.minimum(local, 1.0)
-    try:
-        d = skfmm.distance(np.ma.MaskedArray(phi, occupied), dx=grid.resolution, narrow=narrow)
-    except ValueError:  # nothing to march into
-        return None
-    marched = ~(np.ma.getmaskarray(d) | occupied)
+    d = np.empty(occupied.shape)
+    mask = np.ascontiguousarray(occupied).view(np.uint8)
+    if not _skfmm.distance(phi, mask, *occupied.shape, float(grid.resolution), float(narrow), d):
+        return None  # nothing to march into
+    marched = (d != _MASKED) & ~occupied
     ny, nx = grid.shape
     m = _MARGIN
     if (
@@ -158,7 +160,7 @@ def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float,
         or (cols.stop < nx and marched[:, -m:].any())
     ):
         return None
-    inner = np.where(marched, np.ma.getdata(d) + r0, np.inf)
+    inner = np.where(marched, d + r0, np.inf)
     if inner.shape == grid.shape:
         return inner
     field = np.full(grid.shape, np.inf)
@@ -221,6 +223,39 @@ def values_at(fields, grid: OccupancyGrid, points) -> np.ndarray:
 BAND_STRETCH, BAND_SLACK = 1.5, 10.0
 
 
+class Recent(OrderedDict):
+    """A mapping that keeps its `capacity` most recently used entries: per-map results that
+    cost a search (chains, regions) outlive a burst of new maps, and the memory stays bounded."""
+
+    def __init__(self, capacity: int) -> None:
+        super().__init__()
+        self.capacity = capacity
+
+    def get(self, key, default=None):
+        if key not in self:
+            return default
+        self.move_to_end(key)
+        return super().__getitem__(key)
+
+    def __getitem__(self, key):
+        self.move_to_end(key)
+        return super().__getitem__(key)
+
+    def __setitem__(self, key, value) -> None:
+        super().__setitem__(key, value)
+        self.move_to_end(key)
+        while len(self) > self.capacity:
+            self.popitem(last=False)
+
+    def setdefault(self, key, default=None):
+        if key not in self:
+            self[key] = default
+        return self[key]
+
+
+EXTRA_ENTRIES = 64  # per-map results kept beside the fields (a region map of 800 x 800 is 2.5 MB)
+
+
 class FieldCache:
     """Fields by (map digest, source point): a belief that did not change costs no FMM.
 
@@ -239,7 +274,7 @@ class FieldCache:
         self._fields: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self._bands: dict[tuple, float] = {}  # (map, source) -> the width of its cached band
         self.computed = 0
-        self.extra: dict[tuple, object] = {}  # other per-map results planners keep beside the fields
+        self.extra: Recent = Recent(EXTRA_ENTRIES)  # other per-map results planners keep beside the fields
         self._ready: dict[tuple[float, float], np.ndarray] = {}  # marched ahead by `fields`
 
     def field(

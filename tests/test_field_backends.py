@@ -1,5 +1,6 @@
 """The two distance-field backends: `fast` against `skfmm` on the office maps, both against
-the exact distance (open space, and round one wall), the edge cases, and determinism.
+the exact distance (open space, and round one wall), the edge cases, and determinism; and
+`skfmm`'s compiled march (agent/_skfmm.c) against scikit-fmm itself, bit for bit.
 
 Against the exact distance, beyond 3 m of the source: the median cell within 1 % (1.5 % round
 the wall's corners), nine cells in ten within 2 % (3 % round the wall). Both backends march at
@@ -13,8 +14,10 @@ import threading
 
 import numpy as np
 import pytest
+import skfmm
 
-from agent.fields import BACKENDS, FieldCache, distance_field
+from agent import _skfmm
+from agent.fields import _MASKED, BACKENDS, FieldCache, _seed, distance_field
 from protocol.grid import OccupancyGrid
 from world_sim.maps import load_map
 
@@ -160,3 +163,90 @@ def test_fields_together_are_the_fields_one_by_one(backend):
     assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
     assert together.computed == alone.computed == 4
     assert list(together._fields) == list(alone._fields)
+
+
+# -- the skfmm backend's march is scikit-fmm's ------------------------------------------------------
+
+
+def ported(phi: np.ndarray, mask: np.ndarray, dx: float, narrow: float) -> np.ndarray | None:
+    out = np.empty(phi.shape)
+    ok = _skfmm.distance(phi, mask.astype(np.uint8), *phi.shape, dx, narrow, out)
+    return out if ok else None
+
+
+def scikit(phi: np.ndarray, mask: np.ndarray, dx: float, narrow: float) -> np.ndarray | None:
+    try:
+        d = skfmm.distance(np.ma.MaskedArray(phi, mask), dx=dx, narrow=narrow)
+    except ValueError:  # no zero contour
+        return None
+    return np.where(np.ma.getmaskarray(d), _MASKED, np.ma.getdata(d))
+
+
+def test_the_compiled_march_gives_scikit_fmms_values_to_the_bit():
+    """Random grids, masks, spacings and narrow bands; phi a seed circle as the backend writes
+    it, or noise with ties and zeros (which exercise the heap's order of equal values)."""
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for trial in range(300):
+        ny, nx = (int(v) for v in rng.integers(2, 50, size=2))
+        mask = rng.random((ny, nx)) < rng.uniform(0.0, 0.5)
+        yy, xx = np.mgrid[0:ny, 0:nx] + 0.5
+        circle = np.hypot(yy - rng.uniform(0, ny), xx - rng.uniform(0, nx)) - rng.uniform(0.3, 4)
+        phi = np.minimum(circle, 1.0)
+        if trial % 3 == 0:
+            phi = np.round(rng.normal(size=(ny, nx)), 1)  # ties, and zeros
+        dx = float(rng.choice([0.1, 0.25, 0.5, 1.0]))
+        narrow = float(rng.choice([0.0, rng.uniform(0.2, 8.0)]))
+        want, got = scikit(phi, mask, dx, narrow), ported(phi, mask, dx, narrow)
+        kinds.add(want is None)
+        assert (got is None) == (want is None), trial
+        if want is not None:
+            assert np.array_equal(got.view(np.int64), want.view(np.int64)), trial
+    assert kinds == {True, False}  # both outcomes were met
+
+
+@pytest.mark.parametrize("within", [None, 6.0, 25.0])
+def test_skfmm_fields_on_the_office_map_are_scikit_fmms(within):
+    grid = load_map("office").prior
+    for source in [(5.0, 5.0), (80.0, 80.0), (30.3, 52.1), (70.2, 40.6)]:
+        assert not grid.is_occupied_cell(*grid.cell_of(*source))
+        r0, win, local, inside = _seed(grid, source)
+        phi = np.full(grid.shape, 1.0)
+        phi[win] = np.minimum(local, 1.0)
+        narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution
+        d = scikit(phi, grid.occupied, grid.resolution, narrow)
+        want = np.where((d == _MASKED) | grid.occupied, np.inf, d + r0)
+        want[win][inside] = local[inside] + r0
+        got = distance_field(grid, source, within=within, backend="skfmm")
+        assert np.array_equal(got, want)
+
+
+def test_skfmm_fields_are_the_same_bit_for_bit_from_threads():
+    grid = load_map("office").prior
+    sources = [(5.0, 5.0), (80.0, 80.0), (30.0, 60.0), (62.0, 20.0)]
+    first = {s: distance_field(grid, s) for s in sources}
+    out: dict = {}
+
+    def work(i: int) -> None:
+        out[i] = [distance_field(grid, s) for s in sources]
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(out) == 4
+    for fields in out.values():
+        assert all(np.array_equal(f, first[s]) for s, f in zip(sources, fields, strict=True))
+
+
+def test_per_map_results_beside_the_fields_keep_the_most_recently_used():
+    cache = FieldCache()
+    extra = cache.extra
+    extra.capacity = 3
+    for k in "abc":
+        extra[k] = k
+    assert extra.get("a") == "a"  # used: kept over b
+    extra["d"] = "d"
+    assert list(extra) == ["c", "a", "d"]
+    assert extra.setdefault("e", []) == [] and "c" not in extra and len(extra) == 3
