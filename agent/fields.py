@@ -308,19 +308,19 @@ class FieldCache:
 
     def fields(self, grid: OccupancyGrid, sources) -> list[np.ndarray]:
         """The whole fields of several sources, as `field` gives them one by one (and cached in
-        the same order); on the fast backend the missing ones march together on threads."""
-        if self.backend == "fast":
-            missing = list(dict.fromkeys(
-                (float(s[0]), float(s[1])) for s in sources
-                if (grid.digest, float(s[0]), float(s[1])) not in self._fields
-            ))  # fmt: skip
-            if len(missing) > 1:
-                marched = _pool().map(lambda s: distance_field(grid, s, None, "fast"), missing)
-                self._ready = dict(zip(missing, marched, strict=True))
-                try:
-                    return [self.field(grid, s) for s in sources]
-                finally:
-                    self._ready = {}
+        the same order); the missing ones march together on threads (both marches release the
+        GIL, and give the same values on any thread)."""
+        missing = list(dict.fromkeys(
+            (float(s[0]), float(s[1])) for s in sources
+            if (grid.digest, float(s[0]), float(s[1])) not in self._fields
+        ))  # fmt: skip
+        if len(missing) > 1:
+            marched = _pool().map(lambda s: distance_field(grid, s, None, self.backend), missing)
+            self._ready = dict(zip(missing, marched, strict=True))
+            try:
+                return [self.field(grid, s) for s in sources]
+            finally:
+                self._ready = {}
         return [self.field(grid, s) for s in sources]
 
     def _cached(self, whole: tuple, within: float | None) -> np.ndarray | None:
@@ -367,7 +367,7 @@ class FieldCache:
         return self.field(grid, source)
 
 
-FIELD_THREADS = min(4, os.cpu_count() or 1)  # threads a plan's fields march on (fast backend)
+FIELD_THREADS = min(4, os.cpu_count() or 1)  # threads a plan's fields march on
 
 
 @lru_cache(maxsize=1)
