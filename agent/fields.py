@@ -90,6 +90,28 @@ def distance_field(
     return field
 
 
+def scikit_fmm_field(
+    grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
+) -> np.ndarray:
+    """`distance_field(grid, source, within)` as scikit-fmm itself marches it, on the whole
+    grid: what the `skfmm` backend's compiled march, ported from it, must give to the bit
+    (the tests), and the library's own cost (the benchmarks). scikit-fmm is imported here
+    only: no robot needs it."""
+    import skfmm
+
+    row, col = grid.cell_of(*source)
+    if grid.is_occupied_cell(row, col):
+        return np.full(grid.shape, np.inf)
+    r0, win, local, inside = _seed(grid, source)
+    phi = np.full(grid.shape, 1.0)
+    phi[win] = np.minimum(local, 1.0)
+    narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution
+    d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=grid.resolution, narrow=narrow)
+    field = np.where(np.ma.getmaskarray(d) | grid.occupied, np.inf, np.ma.getdata(d) + r0)
+    field[win][inside] = local[inside] + r0
+    return field
+
+
 def _fast_field(grid: OccupancyGrid, source: tuple[float, float], within: float | None) -> np.ndarray:
     from agent.marcher import march  # compiled on first use: not in every importer's start-up
 

@@ -112,7 +112,7 @@ def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
     """The kernels on the default backend, and each figure again per backend, beside it
     (`distance_field.fast`, say), timed in turns so that both see the machine's same hour."""
     from agent.chain import plan_chain
-    from agent.fields import BACKENDS, FieldCache, distance_field
+    from agent.fields import BACKENDS, FieldCache, distance_field, scikit_fmm_field
 
     grid, agents, base, goal, c, seed = planning_scene(config)
     moved = {i: (x + 0.4, y) if grid.is_free(x + 0.4, y) else (x, y) for i, (x, y) in agents.items()}
@@ -126,7 +126,9 @@ def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
     times: dict[str, dict[str, list[float]]] = {b: defaultdict(list) for b in BACKENDS}
     warm_caches = {b: FieldCache(backend=b) for b in BACKENDS}
     plan = {b: full_plan(agents, warm_caches[b]) for b in BACKENDS}["skfmm"]
+    library: list[float] = []  # scikit-fmm itself, the library the skfmm backend's march is ported from
     for _ in range(repeats):
+        library += repeat(lambda: scikit_fmm_field(grid, goal), 1)
         for b in BACKENDS:
             times[b]["distance_field"] += repeat(lambda b=b: distance_field(grid, goal, backend=b), 1)
             times[b]["alg1_cold"] += repeat(lambda b=b: full_plan(agents, FieldCache(backend=b)), 1)
@@ -139,6 +141,7 @@ def kernels(repeats: int = 30, config: RunConfig | None = None) -> dict:
     }  # fmt: skip
     for name in ("distance_field", "alg1_cold", "alg1_warm"):
         out[name] = {**stats_ms(times["skfmm"][name]), **{b: stats_ms(times[b][name]) for b in BACKENDS}}
+    out["distance_field"]["scikit-fmm"] = stats_ms(library)
     return out
 
 
@@ -473,6 +476,14 @@ def table_text(p: dict) -> str:
             (f"  backend {b}: distance field / Alg. 1 cold / warm (ms, median)",
              " / ".join(f"{k[n][b]['median_ms']:.2f}" for n in ("distance_field", "alg1_cold", "alg1_warm"))),
         ]  # fmt: skip
+    lib = k["distance_field"].get("scikit-fmm")
+    if lib and lib["median_ms"]:
+        rows.append((
+            "  scikit-fmm itself: distance field (ms, median; backends as a share of it)",
+            f"{lib['median_ms']:.2f}  ("
+            + ", ".join(f"{b} {k['distance_field'][b]['median_ms'] / lib['median_ms']:.2f}x"
+                        for b in FIELD_BACKENDS if b in k["distance_field"]) + ")",
+        ))  # fmt: skip
     for g, s in p["pred_step"].items():
         rows.append((f"pred planning step, {g} groups, cold (ms)", cold(s["cold"])))
         rows.append((f"pred planning step, {g} groups, warm (ms)", _ms(s["warm"])))

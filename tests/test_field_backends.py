@@ -17,7 +17,7 @@ import pytest
 import skfmm
 
 from agent import _skfmm
-from agent.fields import _MASKED, BACKENDS, FieldCache, _seed, distance_field
+from agent.fields import _MASKED, BACKENDS, FieldCache, distance_field, scikit_fmm_field
 from protocol.grid import OccupancyGrid
 from world_sim.maps import load_map
 
@@ -210,13 +210,7 @@ def test_skfmm_fields_on_the_office_map_are_scikit_fmms(within):
     grid = load_map("office").prior
     for source in [(5.0, 5.0), (80.0, 80.0), (30.3, 52.1), (70.2, 40.6)]:
         assert not grid.is_occupied_cell(*grid.cell_of(*source))
-        r0, win, local, inside = _seed(grid, source)
-        phi = np.full(grid.shape, 1.0)
-        phi[win] = np.minimum(local, 1.0)
-        narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution
-        d = scikit(phi, grid.occupied, grid.resolution, narrow)
-        want = np.where((d == _MASKED) | grid.occupied, np.inf, d + r0)
-        want[win][inside] = local[inside] + r0
+        want = scikit_fmm_field(grid, source, within)
         got = distance_field(grid, source, within=within, backend="skfmm")
         assert np.array_equal(got, want)
 

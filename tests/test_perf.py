@@ -72,6 +72,8 @@ def test_bench_perf_json_has_every_figure():
     assert 0 < d["end_to_end_s"] < 300  # a whole `relink run` of the same trial
     for name in ("distance_field", "alg1_cold"):
         assert all(k[name][b]["median_ms"] > 0 for b in ("skfmm", "fast"))
+    assert k["distance_field"]["scikit-fmm"]["median_ms"] > 0  # the library the port is held to
+    assert "scikit-fmm itself: distance field" in perf.table_text(out)
     # the table gives a cold figure in fields as well: the VM's speed varies by the hour
     fields = k["alg1_cold"]["median_ms"] / k["distance_field"]["median_ms"]
     assert f"({fields:.1f} fields)" in perf.table_text(out)
