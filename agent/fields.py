@@ -19,6 +19,7 @@ from functools import lru_cache
 import numpy as np
 
 from agent import _regions, _skfmm
+from agent.memo import Recent
 from protocol.config import FIELD_BACKENDS as BACKENDS
 from protocol.config import FieldBackend as Backend
 from protocol.grid import OccupancyGrid
@@ -243,36 +244,6 @@ def values_at(fields, grid: OccupancyGrid, points) -> np.ndarray:
 # much; a path indoors is rarely half as long again as the straight line, and a march this
 # short costs a fifth of the whole one
 BAND_STRETCH, BAND_SLACK = 1.5, 10.0
-
-
-class Recent(OrderedDict):
-    """A mapping that keeps its `capacity` most recently used entries: per-map results that
-    cost a search (chains, regions) outlive a burst of new maps, and the memory stays bounded."""
-
-    def __init__(self, capacity: int) -> None:
-        super().__init__()
-        self.capacity = capacity
-
-    def get(self, key, default=None):
-        if key not in self:
-            return default
-        self.move_to_end(key)
-        return super().__getitem__(key)
-
-    def __getitem__(self, key):
-        self.move_to_end(key)
-        return super().__getitem__(key)
-
-    def __setitem__(self, key, value) -> None:
-        super().__setitem__(key, value)
-        self.move_to_end(key)
-        while len(self) > self.capacity:
-            self.popitem(last=False)
-
-    def setdefault(self, key, default=None):
-        if key not in self:
-            self[key] = default
-        return self[key]
 
 
 EXTRA_ENTRIES = 64  # per-map results kept beside the fields (a region map of 800 x 800 is 2.5 MB)
