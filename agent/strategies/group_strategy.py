@@ -16,7 +16,7 @@ import math
 from agent.chain import ChainPlan
 from agent.fields import value_at
 from agent.memo import Memo
-from agent.strategies.acting import Route
+from agent.strategies.acting import Route, handed_over
 from agent.strategies.base import Strategy
 from agent.strategies.group import GroupView
 from agent.strategies.legs import Leg
@@ -164,7 +164,11 @@ class GroupStrategy(Strategy):
     def conclude(self, group: set[int]) -> Decision:
         """No chain can be formed: say so, and carry the news (and the information behind it)
         to the agents not known to have concluded, nearest first, each where it was last
-        known; one not found there is looked for again only when there is news of it."""
+        known; one not found there is looked for again only when there is news of it. One in
+        my group is visited too until it is known to hold my records: a group joined for a
+        tick at the edge of a link carries none of them (a packet's records are chosen for the
+        neighbours heard the tick before), and an agent that turned back there would return,
+        and turn back, for as long as the trial lasts."""
         b = self.brain
         node = b.node
         self.following = None
@@ -176,7 +180,9 @@ class GroupStrategy(Strategy):
             return b.pose, "trapped"
         best = None
         for j in range(b.mission.n_agents):
-            if j in group or node.flags.get(j) in CONCLUDED or node.missed_since_news(j):
+            if node.flags.get(j) in CONCLUDED or node.missed_since_news(j):
+                continue
+            if j in group and handed_over(b, j, slack=0.0):
                 continue
             d = value_at(b.cache.reaching(opt, node.position(j), [b.pose]), opt, b.pose)
             if math.isfinite(d) and (best is None or (d, j) < best):
