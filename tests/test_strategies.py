@@ -493,3 +493,28 @@ def test_where_alg1_has_no_chain_on_what_is_known_the_group_looks_at_unseen_door
         else:
             assert plan.goals == min_chain(grid, BASE, GOAL, 12.0, 10, FieldCache())
             assert not brain.strategy.no_chain()
+
+
+@pytest.mark.parametrize("strategy", ["pred", "search"])
+def test_an_agent_that_concluded_goes_on_to_a_groupmate_that_lacks_its_records(strategy):
+    """A hall too long for a team of two (four hops of the 30 m range): the team has no chain.
+    Agent 1 joined my group for a tick at the edge of a link, and a packet's records are
+    chosen for the neighbours heard the tick before, so it holds none of mine: I go on to it
+    with the news; once it is known to hold my records, my group carries the rest and I stay.
+    Stopping at the first tick of contact, the two met and parted, each time without the
+    news, until the time ran out (tunnels trial 30)."""
+    from agent.brain import Brain
+
+    mission = Mission(
+        OccupancyGrid(boxed(60, 240), 0.5), (5, 15), (115, 15), ((8, 15), (30, 15)),
+        TeamConfig(n_agents=2), 0.2, strategy,
+    )  # fmt: skip
+    b = Brain(0, mission)
+    b.belief.merge([(30, 100, True, 1.0, 0)])  # something I saw that 1 has not heard
+    assert b.strategy.no_chain()
+    wp, status = b.strategy.conclude({0, 1})
+    assert status == "infeasible" and wp != b.pose and wp[0] > b.pose[0]  # on its way to 1
+    assert b.strategy.legs[0].target == 1
+    b.node.held[1] = dict(b.belief.held)  # 1 is known to hold all I hold now
+    wp, status = b.strategy.conclude({0, 1})
+    assert status == "infeasible" and wp == b.pose  # nobody left to tell: it stays

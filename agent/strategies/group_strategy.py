@@ -180,7 +180,7 @@ class GroupStrategy(Strategy):
             return b.pose, "trapped"
         best = None
         for j in range(b.mission.n_agents):
-            if node.flags.get(j) in CONCLUDED or node.missed_since_news(j):
+            if j == b.me or node.flags.get(j) in CONCLUDED or node.missed_since_news(j):
                 continue
             if j in group and handed_over(b, j, slack=0.0):
                 continue
