@@ -73,42 +73,38 @@ def distance_field(
         return _fast_field(grid, source, within)
     if backend != "skfmm":
         raise ValueError(f"unknown field backend {backend!r} (known: {', '.join(BACKENDS)})")
+    return _skfmm_field(grid, source, within, _ported)
+
+
+def scikit_fmm_field(
+    grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
+) -> np.ndarray:
+    """`distance_field(grid, source, within)` as scikit-fmm itself marches it: what the
+    `skfmm` backend's compiled march, ported from it, must give to the bit (the tests), and
+    the library's own cost (the benchmarks). No robot needs it."""
+    return _skfmm_field(grid, source, within, _library)
+
+
+def _skfmm_field(grid: OccupancyGrid, source: tuple[float, float], within: float | None, engine):
+    """The `skfmm` backend's field, its march by `engine` (`_ported`, or scikit-fmm itself)."""
+    row, col = grid.cell_of(*source)
+    if grid.is_occupied_cell(row, col):
+        return np.full(grid.shape, np.inf)
     r0, win, local, inside = _seed(grid, source)
     narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution  # 0: no band
     field = None
     if within is not None:
         box = _window(grid, row, col, narrow + r0)
         if box is not None:
-            field = _march(grid, box, win, local, r0, narrow)
+            field = _march(grid, box, win, local, r0, narrow, engine)
     if field is None:
-        field = _march(grid, (slice(0, grid.shape[0]), slice(0, grid.shape[1])), win, local, r0, narrow)
+        whole = (slice(0, grid.shape[0]), slice(0, grid.shape[1]))
+        field = _march(grid, whole, win, local, r0, narrow, engine)
     if field is None:  # nothing to march into: the source cell is walled in
         field = np.full(grid.shape, np.inf)
         field[row, col] = float(np.hypot(*(np.array(grid.center_of(row, col)) - source)))
         return field
     # seed cells: the exact Euclidean distance is known
-    field[win][inside] = local[inside] + r0
-    return field
-
-
-def scikit_fmm_field(
-    grid: OccupancyGrid, source: tuple[float, float], within: float | None = None
-) -> np.ndarray:
-    """`distance_field(grid, source, within)` as scikit-fmm itself marches it, on the whole
-    grid: what the `skfmm` backend's compiled march, ported from it, must give to the bit
-    (the tests), and the library's own cost (the benchmarks). scikit-fmm is imported here
-    only: no robot needs it."""
-    import skfmm
-
-    row, col = grid.cell_of(*source)
-    if grid.is_occupied_cell(row, col):
-        return np.full(grid.shape, np.inf)
-    r0, win, local, inside = _seed(grid, source)
-    phi = np.full(grid.shape, 1.0)
-    phi[win] = np.minimum(local, 1.0)
-    narrow = 0.0 if within is None else max(within - r0, 0.0) + 2 * grid.resolution
-    d = skfmm.distance(np.ma.MaskedArray(phi, grid.occupied), dx=grid.resolution, narrow=narrow)
-    field = np.where(np.ma.getmaskarray(d) | grid.occupied, np.inf, np.ma.getdata(d) + r0)
     field[win][inside] = local[inside] + r0
     return field
 
@@ -155,7 +151,26 @@ def _window(grid: OccupancyGrid, row: int, col: int, reach_m: float) -> tuple[sl
     return rows, cols
 
 
-def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float, narrow: float):
+def _ported(phi: np.ndarray, occupied: np.ndarray, res: float, narrow: float) -> np.ndarray | None:
+    """scikit-fmm's march (agent/_skfmm.c): signed distances, _MASKED where nothing froze;
+    None where phi has no zero contour."""
+    d = np.empty(occupied.shape)
+    mask = np.ascontiguousarray(occupied).view(np.uint8)
+    return d if _skfmm.distance(phi, mask, *occupied.shape, float(res), float(narrow), d) else None
+
+
+def _library(phi: np.ndarray, occupied: np.ndarray, res: float, narrow: float) -> np.ndarray | None:
+    """`_ported`, by scikit-fmm itself (imported here only)."""
+    import skfmm
+
+    try:
+        d = skfmm.distance(np.ma.MaskedArray(phi, occupied), dx=res, narrow=narrow)
+    except ValueError:  # no zero contour
+        return None
+    return np.where(np.ma.getmaskarray(d), _MASKED, np.ma.getdata(d))
+
+
+def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float, narrow: float, engine):
     """The field marched on the grid's window `box` (the whole grid, or a band's window), inf
     outside it; None where the march reached within `_MARGIN` cells of a side of the window
     inside the grid (it may have needed cells beyond: march on the whole grid instead), or
@@ -169,9 +184,8 @@ def _march(grid: OccupancyGrid, box: tuple[slice, slice], win, local, r0: float,
     seed = (slice(win[0].start - rows.start, win[0].stop - rows.start),
             slice(win[1].start - cols.start, win[1].stop - cols.start))  # fmt: skip
     phi[seed] = np.minimum(local, 1.0)
-    d = np.empty(occupied.shape)
-    mask = np.ascontiguousarray(occupied).view(np.uint8)
-    if not _skfmm.distance(phi, mask, *occupied.shape, float(grid.resolution), float(narrow), d):
+    d = engine(phi, occupied, grid.resolution, narrow)
+    if d is None:
         return None  # nothing to march into
     marched = (d != _MASKED) & ~occupied
     ny, nx = grid.shape

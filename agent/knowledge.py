@@ -9,29 +9,27 @@ All of it merges by "newer wins", so the order in which packets arrive does not 
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
 from agent.belief import Belief
+from agent.memo import Recent
 from protocol.codec import DecodeError, decode, encode_body
 from protocol.drops import Drops
 from protocol.messages import GroupPlan, Packet, PoseEntry, RxBatch
 from protocol.mission import Mission
 
-_KEPT = 256  # entries each per-process memo below keeps, the oldest dropped first
-_DECODED: OrderedDict[bytes, Packet] = OrderedDict()
-_PLAN_BODIES: OrderedDict[int, tuple[GroupPlan, dict]] = OrderedDict()
+_KEPT = 256  # entries each per-process memo below keeps, the least recently used dropped first
+_DECODED: Recent = Recent(_KEPT)  # payload -> Packet
+_PLAN_BODIES: Recent = Recent(_KEPT)  # id(plan) -> (plan, its body)
 
 
-def _kept(memo: OrderedDict, key, make: Callable):
+def _kept(memo: Recent, key, make: Callable):
     hit = memo.get(key)
     if hit is None:
         hit = memo[key] = make()
-        if len(memo) > _KEPT:
-            memo.popitem(last=False)
     return hit
 
 

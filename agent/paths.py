@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 
 import numpy as np
 
 from agent import _descent as _compiled
+from agent.memo import Recent
 from protocol.geometry import distance, line_of_sight
 from protocol.grid import OccupancyGrid
 
@@ -48,7 +48,7 @@ def _points(grid: OccupancyGrid, start: Point, steps: list[int], target: Point) 
     return [(float(start[0]), float(start[1])), *cells, (float(target[0]), float(target[1]))]
 
 
-_memos: OrderedDict[tuple, tuple[np.ndarray, dict]] = OrderedDict()
+_memos: Recent = Recent(16)  # (id(field), map digest) -> (field, its tails)
 _MEMO_CELLS = 20000  # tails remembered per field before it starts afresh
 
 
@@ -62,9 +62,6 @@ def _memo(field: np.ndarray, grid: OccupancyGrid) -> dict | None:
     hit = _memos.get(key)
     if hit is None or hit[0] is not field:
         hit = _memos[key] = (field, {})
-        while len(_memos) > 16:
-            _memos.popitem(last=False)
-    _memos.move_to_end(key)
     if len(hit[1]) > _MEMO_CELLS:
         hit[1].clear()
     return hit[1]

@@ -14,10 +14,8 @@ import threading
 
 import numpy as np
 import pytest
-import skfmm
 
-from agent import _skfmm
-from agent.fields import _MASKED, BACKENDS, FieldCache, distance_field, scikit_fmm_field
+from agent.fields import BACKENDS, FieldCache, _library, _ported, distance_field, scikit_fmm_field
 from protocol.grid import OccupancyGrid
 from world_sim.maps import load_map
 
@@ -168,20 +166,6 @@ def test_fields_together_are_the_fields_one_by_one(backend):
 # -- the skfmm backend's march is scikit-fmm's ------------------------------------------------------
 
 
-def ported(phi: np.ndarray, mask: np.ndarray, dx: float, narrow: float) -> np.ndarray | None:
-    out = np.empty(phi.shape)
-    ok = _skfmm.distance(phi, mask.astype(np.uint8), *phi.shape, dx, narrow, out)
-    return out if ok else None
-
-
-def scikit(phi: np.ndarray, mask: np.ndarray, dx: float, narrow: float) -> np.ndarray | None:
-    try:
-        d = skfmm.distance(np.ma.MaskedArray(phi, mask), dx=dx, narrow=narrow)
-    except ValueError:  # no zero contour
-        return None
-    return np.where(np.ma.getmaskarray(d), _MASKED, np.ma.getdata(d))
-
-
 def test_the_compiled_march_gives_scikit_fmms_values_to_the_bit():
     """Random grids, masks, spacings and narrow bands; phi a seed circle as the backend writes
     it, or noise with ties and zeros (which exercise the heap's order of equal values)."""
@@ -197,7 +181,7 @@ def test_the_compiled_march_gives_scikit_fmms_values_to_the_bit():
             phi = np.round(rng.normal(size=(ny, nx)), 1)  # ties, and zeros
         dx = float(rng.choice([0.1, 0.25, 0.5, 1.0]))
         narrow = float(rng.choice([0.0, rng.uniform(0.2, 8.0)]))
-        want, got = scikit(phi, mask, dx, narrow), ported(phi, mask, dx, narrow)
+        want, got = _library(phi, mask, dx, narrow), _ported(phi, mask, dx, narrow)
         kinds.add(want is None)
         assert (got is None) == (want is None), trial
         if want is not None:
